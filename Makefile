@@ -1,0 +1,34 @@
+# spinn-emu: two commands from a fresh clone, `make demo` and `make test`.
+PYTHON ?= python3.11
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+GOLDEN ?= ../shared/golden
+
+# Numba's on-disk cache lives in the project, so a second run does not recompile.
+export NUMBA_CACHE_DIR := $(CURDIR)/.numba_cache
+
+.PHONY: demo test bench emu clean
+
+$(STAMP): pyproject.toml
+	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "make: $(PYTHON) not found (Python 3.11 is required)"; exit 1; }
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e ".[test]"
+	@touch $(STAMP)
+
+demo: $(STAMP)
+	$(PY) -m spinn_emu.demo
+
+test: $(STAMP)
+	$(PY) -m spinn_emu golden-check $(GOLDEN)
+	$(PY) -m pytest -q -rs tests
+
+bench: $(STAMP)
+	@echo "make bench: no benchmarks yet (they come with host_tools and lsm_app)"
+
+emu: $(STAMP)
+	$(VENV)/bin/spinn_emu boot --board spinn3
+
+clean:
+	rm -rf $(VENV) .numba_cache .pytest_cache

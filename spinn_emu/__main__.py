@@ -1,0 +1,3 @@
+from spinn_emu.cli import main
+
+raise SystemExit(main())

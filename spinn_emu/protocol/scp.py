@@ -1,0 +1,124 @@
+"""SCP request and reply (protocols §3).
+
+A request always carries ``cmd_rc, seq, arg1, arg2, arg3`` (16 bytes) and
+optional data. A reply carries ``cmd_rc`` (the return code) and ``seq``, then
+only the argument words the command returns, then data: a bare OK reply is
+4 bytes of SDP data (14 bytes of UDP payload).
+"""
+from dataclasses import dataclass
+
+from construct import Array, GreedyBytes, Int16ul, Int32ul, Struct, this
+
+from spinn_emu.consts import SCP_HDR, SDP_BUF_SIZE
+from spinn_emu.protocol.errors import ProtocolError
+
+ScpRequestFormat = Struct(
+    "cmd_rc" / Int16ul,
+    "seq" / Int16ul,
+    "arg1" / Int32ul,
+    "arg2" / Int32ul,
+    "arg3" / Int32ul,
+    "data" / GreedyBytes,
+)
+
+ScpReplyFormat = Struct(
+    "cmd_rc" / Int16ul,
+    "seq" / Int16ul,
+    "args" / Array(this._.n_args, Int32ul),
+    "data" / GreedyBytes,
+)
+
+
+@dataclass(frozen=True, slots=True)
+class ScpRequest:
+    cmd_rc: int
+    seq: int
+    arg1: int = 0
+    arg2: int = 0
+    arg3: int = 0
+    data: bytes = b""
+
+
+@dataclass(frozen=True, slots=True)
+class ScpReply:
+    rc: int
+    seq: int
+    args: tuple = ()
+    data: bytes = b""
+
+
+def encode_request(req):
+    return ScpRequestFormat.build(dict(cmd_rc=req.cmd_rc, seq=req.seq, arg1=req.arg1 & 0xFFFFFFFF,
+                                       arg2=req.arg2 & 0xFFFFFFFF, arg3=req.arg3 & 0xFFFFFFFF,
+                                       data=req.data))
+
+
+def decode_request(sdp_data):
+    """SDP data -> :class:`ScpRequest`; fewer than 16 bytes is RC_LEN territory."""
+    if len(sdp_data) < SCP_HDR:
+        raise ProtocolError(f"SCP request of {len(sdp_data)} bytes is shorter than "
+                            f"its {SCP_HDR}-byte header")
+    if len(sdp_data) > SCP_HDR + SDP_BUF_SIZE:
+        raise ProtocolError(f"SCP request of {len(sdp_data)} bytes exceeds "
+                            f"{SCP_HDR + SDP_BUF_SIZE}")
+    c = ScpRequestFormat.parse(sdp_data)
+    return ScpRequest(c.cmd_rc, c.seq, c.arg1, c.arg2, c.arg3, bytes(c.data))
+
+
+def encode_reply(rep):
+    if len(rep.args) > 3:
+        raise ProtocolError(f"an SCP reply carries at most 3 args, not {len(rep.args)}")
+    return ScpReplyFormat.build(dict(cmd_rc=rep.rc, seq=rep.seq,
+                                     args=[a & 0xFFFFFFFF for a in rep.args], data=rep.data),
+                                n_args=len(rep.args))
+
+
+def decode_reply(sdp_data, n_args=0):
+    """SDP data -> :class:`ScpReply`, reading ``n_args`` argument words."""
+    need = 4 + 4 * n_args
+    if len(sdp_data) < need:
+        raise ProtocolError(f"SCP reply of {len(sdp_data)} bytes is shorter than the "
+                            f"{need} bytes of cmd_rc, seq and {n_args} args")
+    c = ScpReplyFormat.parse(sdp_data, n_args=n_args)
+    return ScpReply(c.cmd_rc, c.seq, tuple(c.args), bytes(c.data))
+
+
+# --- per-family argument words ---------------------------------------------
+
+def id_op_mask(app_id, flags, core_mask):
+    """AR/AS/APP_COPY_RUN word: ``app_id << 24 | app_flags << 18 | cores(17:0)``."""
+    return ((app_id & 0xFF) << 24) | ((flags & 0x3F) << 18) | (core_mask & 0x3FFFF)
+
+
+def split_id_op_mask(word):
+    return (word >> 24) & 0xFF, (word >> 18) & 0x3F, word & 0x3FFFF
+
+
+def signal_word(signal, app_mask, app_id):
+    """CMD_SIG arg2 / SIG0 op-5 payload: ``signal << 16 | app_mask << 8 | app_id``."""
+    return ((signal & 0xFF) << 16) | ((app_mask & 0xFF) << 8) | (app_id & 0xFF)
+
+
+def split_signal_word(word):
+    return (word >> 16) & 0xFF, (word >> 8) & 0xFF, word & 0xFF
+
+
+def iptag_arg1(op, tag, flags=0, timeout=0, dest_port_cpu=0):
+    """CMD_IPTAG arg1: flags 31:28, timeout 27:24, op 23:16, port/cpu 15:8, tag 7:0."""
+    return (((flags & 0xF) << 28) | ((timeout & 0xF) << 24) | ((op & 0xFF) << 16)
+            | ((dest_port_cpu & 0xFF) << 8) | (tag & 0xFF))
+
+
+def split_iptag_arg1(word):
+    """-> (flags, timeout, op, dest_port_cpu, tag)."""
+    return (word >> 28) & 0xF, (word >> 24) & 0xF, (word >> 16) & 0xFF, (word >> 8) & 0xFF, word & 0xFF
+
+
+def alloc_arg1(op, app_id, extra_flags=0):
+    """CMD_ALLOC arg1: ``extra_flags << 16 | app_id << 8 | op``."""
+    return ((extra_flags & 0xFFFF) << 16) | ((app_id & 0xFF) << 8) | (op & 0xFF)
+
+
+def rtr_arg1(op, app_id=0, count=0):
+    """CMD_RTR arg1: ``count << 16 | app_id << 8 | op``."""
+    return ((count & 0xFFFF) << 16) | ((app_id & 0xFF) << 8) | (op & 0xFF)
