@@ -1,0 +1,157 @@
+"""An application core as SARK presents it: cpu_state, app_id, IOBUF, signals.
+
+State machine (protocols §7.4, §3.4.10, §8.1 item 6):
+IDLE --load--> INIT --(wait flag)--> WAIT --START--> kernel init --> SYNC0
+                   \\--(no wait)------------------> kernel init --> SYNC0
+SYNC0 --SYNC0 signal--> RUN; RUN --PAUSE--> PAUSE --CONT--> RUN;
+STOP (any state) --> IDLE; EXIT --> EXIT; bad image --> RTE (reason in IOBUF).
+"""
+import logging
+import time
+
+from spinn_emu import consts as C
+from spinn_emu.core.aplx import IMAGE_SIZE, ImageError, kernel_class, parse_image
+from spinn_emu.memory import MemoryFault
+from spinn_emu.protocol.structs import (VCPU_OFF_APP_NAME, VCPU_OFF_IOBUF, VCPU_OFF_RT_CODE,
+                                        VCPU_OFF_SW_VER)
+
+S = C.CpuState
+RTE_SWERR = 13          # our rt_code for "refused image / bad configuration"
+log = logging.getLogger("spinn_emu.core")
+
+
+class KernelError(Exception):
+    """A kernel refused its configuration; the core goes to RTE."""
+
+
+class AppCore:
+    def __init__(self, chip, p):
+        self.chip = chip
+        self.p = p
+        self.vcpu = C.VCPU_BASE + C.VCPU_SIZE * p
+        self.kernel = None
+        self.iobuf = 0
+        chip.mem.write(self.vcpu + 45, bytes([p]))           # phys_cpu
+        self.write_vcpu(VCPU_OFF_SW_VER, C.SLLT_VER_NUM)
+        chip.set_cpu_state(p, S.CPU_STATE_IDLE)
+
+    @property
+    def state(self):
+        return self.chip.cpu_state(self.p)
+
+    @state.setter
+    def state(self, s):
+        self.chip.set_cpu_state(self.p, s)
+
+    @property
+    def app_id(self):
+        return self.chip.core_app_id(self.p)
+
+    def write_vcpu(self, off, word):
+        self.chip.mem.write_word(self.vcpu + off, word)
+
+    # --- IOBUF (sark_io_buf) ------------------------------------------------------
+    def log(self, text):
+        mem = self.chip.mem
+        if not self.iobuf:
+            size = C.IOBUF_SIZE
+            self.iobuf = self.chip.sys_heap.alloc(16 + size, 0)
+            if not self.iobuf:
+                return
+            mem.write(self.iobuf, bytes(16))
+            self.write_vcpu(VCPU_OFF_IOBUF, self.iobuf)
+        used = mem.read_word(self.iobuf + 12)
+        data = text.encode("utf-8", "replace")[: max(0, C.IOBUF_SIZE - used)]
+        if data:
+            mem.write(self.iobuf + 16 + used, data)
+            mem.write_word(self.iobuf + 12, used + len(data))
+
+    def clear_iobuf(self):
+        if self.iobuf:
+            self.chip.mem.write_word(self.iobuf + 12, 0)
+
+    # --- loading (proc_start_app) ---------------------------------------------------
+    def load(self, app_id, wait, image_addr):
+        self.stop_kernel()
+        self.clear_iobuf()
+        self.chip.set_core_app_id(self.p, app_id)
+        self.state = S.CPU_STATE_INIT
+        try:
+            raw = self.chip.mem.read(image_addr, IMAGE_SIZE)
+            name = parse_image(raw)
+        except (ImageError, MemoryFault) as e:
+            self._rte(f"load at 0x{image_addr:08x} refused: {e}")
+            return
+        self.chip.mem.write(self.vcpu + VCPU_OFF_APP_NAME, name.encode().ljust(16, b"\0")[:16])
+        self.kernel = kernel_class(name)(self)
+        self.log(f"SARK: app {app_id} kernel {name!r} loaded on core {self.p}\n")
+        if wait:
+            self.state = S.CPU_STATE_WAIT
+        else:
+            self._start_kernel()
+
+    def _start_kernel(self):
+        try:
+            self.kernel.initialise()
+        except KernelError as e:
+            self._rte(f"{self.kernel.name}: {e}")
+            return
+        self.state = S.CPU_STATE_SYNC0
+
+    def _rte(self, reason):
+        self.log(f"RTE: {reason}\n")
+        log.info("chip %s core %d: %s", self.chip.me, self.p, reason)
+        self.kernel = None
+        self.chip.mem.write(self.vcpu + VCPU_OFF_RT_CODE, bytes([RTE_SWERR]))
+        self.state = S.CPU_STATE_RTE
+
+    def stop_kernel(self):
+        if self.kernel is not None:
+            try:
+                self.kernel.stop()
+            except Exception:
+                log.exception("kernel stop failed")
+        self.kernel = None
+
+    # --- signals (scamp-app.c signal_app, SARK) ---------------------------------------
+    def signal(self, sig):
+        st = self.state
+        if sig == C.Signal.SIG_STOP:
+            self.stop_kernel()
+            self.chip.set_core_app_id(self.p, 0)
+            self.state = S.CPU_STATE_IDLE
+        elif sig == C.Signal.SIG_INIT:
+            self.stop_kernel()
+            self.state = S.CPU_STATE_IDLE
+        elif sig == C.Signal.SIG_PWRDN:
+            self.stop_kernel()
+            self.state = S.CPU_STATE_PWRDN
+        elif sig == C.Signal.SIG_START:
+            if st == S.CPU_STATE_WAIT and self.kernel is not None:
+                self._start_kernel()
+        elif sig == C.Signal.SIG_SYNC0:
+            if st == S.CPU_STATE_SYNC0:
+                self.state = S.CPU_STATE_RUN
+        elif sig == C.Signal.SIG_SYNC1:
+            if st == S.CPU_STATE_SYNC1:
+                self.state = S.CPU_STATE_RUN
+        elif sig == C.Signal.SIG_PAUSE:
+            if st == S.CPU_STATE_RUN:
+                self.state = S.CPU_STATE_PAUSE
+        elif sig == C.Signal.SIG_CONT:
+            if st == S.CPU_STATE_PAUSE:
+                self.state = S.CPU_STATE_RUN
+        elif sig == C.Signal.SIG_EXIT:
+            if self.kernel is not None:
+                self.stop_kernel()
+                self.state = S.CPU_STATE_EXIT
+        elif self.kernel is not None:
+            self.kernel.on_signal(sig)
+
+    def timer_tick(self):
+        if self.kernel is not None and self.state == S.CPU_STATE_RUN:
+            self.kernel.tick()
+
+    def on_sdp(self, msg):
+        if self.kernel is not None:
+            self.kernel.on_sdp(msg)

@@ -1,0 +1,90 @@
+"""CMD_NNP, CMD_FFD and what every chip does with an NN flood (scamp-nn.c;
+protocols §3.4.9).
+
+NNP arg1 is an NN key (opcode 27:24). SIG0 with payload op 5 signals an
+application (spinnman's stop); FFS / FFCS / FFE and CMD_FFD are rig's
+flood-fill load. FFCS keeps SC&MP 3.x's region filter, which rig relies on.
+"""
+from spinn_emu import consts as C
+from spinn_emu.consts import NnCmd, ScpRc
+from spinn_emu.core.scamp.dispatch import err, ok
+from spinn_emu.memory import MemoryFault
+from spinn_emu.protocol.scp import split_signal_word
+
+
+def chip_in_region(region, x, y):
+    """SC&MP 3.x region word: x_base 31:24, y_base 23:18, level 17:16, bitmap 15:0.
+    A zero bitmap selects every chip."""
+    bitmap = region & 0xFFFF
+    if bitmap == 0:
+        return True
+    level = (region >> 16) & 3
+    shift = 6 - 2 * level
+    mask = 0xFF ^ ((4 << shift) - 1)
+    if (x & mask) != (region >> 24) & 0xFF or (y & mask) != (region >> 16) & 0xFC:
+        return False
+    return bool(bitmap & (1 << (((x >> shift) & 3) + 4 * ((y >> shift) & 3))))
+
+
+def cmd_nnp(chip, req, ctx):
+    from spinn_emu.chip import NnOp
+    op = (req.arg1 >> 24) & 0xF
+    if op == NnCmd.NN_CMD_SIG0:
+        if req.arg2 >> 28 == 5:                          # signal application
+            chip.flood(NnOp.SIGNAL, data=req.arg2 & 0x0FFFFFFF)
+    elif op == NnCmd.NN_CMD_FFS:
+        chip.flood(NnOp.FFS, key=(req.arg1 >> 16) & 0xFF)
+    elif op == NnCmd.NN_CMD_FFCS:
+        chip.flood(NnOp.FFCS, key=req.arg1 & 0x3FFFF, data=req.arg2)
+    elif op == NnCmd.NN_CMD_FFE:
+        chip.flood(NnOp.FFE, key=req.arg1 & 0xFF, data=req.arg2)
+    return ok()
+
+
+def cmd_ffd(chip, req, ctx):
+    """arg1 = forward << 24 | retry << 16 | pid; arg2 = block << 16 |
+    (words - 1) << 8; arg3 = load address; data = the block."""
+    from spinn_emu.chip import NnOp
+    n = (((req.arg2 >> 8) & 0xFF) + 1) * 4
+    if len(req.data) < n:
+        return err(ScpRc.RC_LEN)
+    chip.mem.check(req.arg3, n)
+    chip.flood(NnOp.FFD, key=req.arg3, extra=req.data[:n])
+    return ok()
+
+
+def signal_app(chip, word):
+    """scamp-app.c signal_app on this chip."""
+    sig, app_mask, app_id = split_signal_word(word)
+    if sig == C.Signal.SIG_STOP:
+        chip.sdram_heap.free_id(app_id)
+        chip.mc.free_id(app_id, 1)
+    for p in range(1, C.NUM_CPUS):
+        if (chip.core_app_id(p) & app_mask) == app_id:
+            chip.cores[p].signal(sig)
+
+
+def nn_rcv(chip, nn):
+    from spinn_emu.chip import NnOp
+    op = nn.op
+    if op == NnOp.BOOT:
+        chip.boot_now(bytes(nn.extra), delay=nn.data / 1000.0)
+    elif op == NnOp.SIGNAL:
+        signal_app(chip, nn.data)
+    elif op == NnOp.FFS:
+        chip.ff = {"pid": nn.key, "mask": 0}
+    elif op == NnOp.FFCS:
+        if getattr(chip, "ff", None) is not None and chip_in_region(nn.data, chip.x, chip.y):
+            chip.ff["mask"] |= nn.key
+    elif op == NnOp.FFD:
+        try:
+            chip.mem.write(nn.key, bytes(nn.extra))
+        except MemoryFault:
+            pass
+    elif op == NnOp.FFE:
+        ff = getattr(chip, "ff", None)
+        chip.ff = None
+        if ff is not None and ff["pid"] == nn.key and ff["mask"] & ~1:
+            from spinn_emu.core.scamp.cmd_app import start_app
+            start_app(chip, (nn.data >> 24) & 0xFF, (nn.data >> 18) & 0x3F, ff["mask"] & ~1,
+                      C.SDRAM_SYS)

@@ -1,0 +1,223 @@
+"""udp_pkt / eth_send_msg (scamp-3.c): the Ethernet chip's UDP face.
+
+* 54321: boot packets while unbooted (START, DATA..., END; protocols §4);
+  ignored once booted.
+* 17893: SDP. Ignored entirely until booted, so spinnman decides to boot.
+  The source address is overwritten with this chip's; (255,255) means this
+  chip; a reply-expecting request with tag 0xFF gets a transient tag (8-15)
+  recording the sender, or is dropped if all 8 are busy.
+* reverse IP tag ports: the datagram becomes the SDP data of a message to the
+  tag's core.
+* Replies and IP-tag output leave from 17893 (or the reverse tag's port).
+
+A retried request (same sender, same bytes, within RETRY_WINDOW) is not run
+again: the cached reply is resent, or the retry is dropped while the first is
+still in flight.
+"""
+import logging
+import socket
+import time
+from collections import OrderedDict
+
+from spinn_emu import consts as C
+from spinn_emu.core.scamp.iptags import IpTagTable
+from spinn_emu.pcap import PcapWriter
+from spinn_emu.protocol.boot import (BOOT_BLOCK_BYTES, BOOT_MAX_BLOCKS, BOOT_SV_LENGTH,
+                                     BOOT_SV_OFFSET, BootOp, decode_boot)
+from spinn_emu.protocol.errors import ProtocolError
+from spinn_emu.protocol.sdp import MAX_UDP_SDP, SdpMessage, decode_udp, encode_udp
+
+log = logging.getLogger("spinn_emu.eth")
+RETRY_WINDOW = 3.0
+DEDUPE_MAX = 4096
+BOOT_READY_DELAY = 0.3          # END -> VER answers with real coordinates (< 1 s)
+
+
+def _udp(host, port):
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind((host, port))
+    s.setblocking(False)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+    return s
+
+
+class Ethernet:
+    def __init__(self, chip, host, pcap_path=None):
+        self.chip = chip
+        self.host = host
+        chip.iptags = self.tags = IpTagTable()
+        self.scp = _udp(host, C.SCP_PORT)
+        self.boot = _udp(host, C.BOOT_PORT)
+        self.reverse = {}                        # rx_port -> socket
+        self.dedupe = OrderedDict()              # (ip, port, bytes) -> [expiry, reply|None]
+        self.pcap = PcapWriter(pcap_path) if pcap_path else None
+        self.boot_rx = None
+        self.dropped = 0
+        chip.sel.register(self.scp, 1, lambda s: self._on_udp(s, C.SCP_PORT))
+        chip.sel.register(self.boot, 1, self._on_boot)
+        chip.call_every(0.05, self._housekeeping)
+
+    def close(self):
+        for s in [self.scp, self.boot, *self.reverse.values()]:
+            s.close()
+        if self.pcap:
+            self.pcap.close()
+
+    def _capture(self, src, sport, dst, dport, payload):
+        if self.pcap:
+            self.pcap.write(src, sport, dst, dport, payload)
+
+    def _housekeeping(self):
+        now = time.monotonic()
+        self.tags.expire(now)
+        while self.dedupe:
+            k, v = next(iter(self.dedupe.items()))
+            if v[0] > now and len(self.dedupe) <= DEDUPE_MAX:
+                break
+            self.dedupe.popitem(last=False)
+
+    # --- boot (scamp-boot.c / boot ROM) ------------------------------------------
+    def _on_boot(self, sock):
+        for _ in range(64):
+            try:
+                data, (ip, port) = sock.recvfrom(4096)
+            except BlockingIOError:
+                return
+            self._capture(ip, port, self.host, C.BOOT_PORT, data)
+            if self.chip.booted:
+                continue                          # SC&MP has left the boot ROM
+            try:
+                pkt = decode_boot(data)
+            except ProtocolError as e:
+                log.debug("boot packet dropped: %s", e)
+                continue
+            self._boot_packet(pkt)
+
+    def _boot_packet(self, pkt):
+        if pkt.opcode == BootOp.FLOOD_FILL_START:
+            n = pkt.operand3 + 1
+            self.boot_rx = {"n": n, "blocks": {}} if n <= BOOT_MAX_BLOCKS else None
+        elif pkt.opcode == BootOp.FLOOD_FILL_BLOCK and self.boot_rx is not None:
+            block = pkt.operand1 & 0xFF
+            if block < self.boot_rx["n"] and len(pkt.data) <= BOOT_BLOCK_BYTES:
+                self.boot_rx["blocks"][block] = pkt.data
+        elif pkt.opcode == BootOp.FLOOD_FILL_CONTROL and self.boot_rx is not None:
+            rx, self.boot_rx = self.boot_rx, None
+            if len(rx["blocks"]) != rx["n"]:
+                log.info("boot image incomplete (%d of %d blocks): still unbooted",
+                         len(rx["blocks"]), rx["n"])
+                return
+            image = b"".join(rx["blocks"][i] for i in range(rx["n"]))
+            sv = image[BOOT_SV_OFFSET:BOOT_SV_OFFSET + BOOT_SV_LENGTH]
+            log.info("booted from a %d-byte image", len(image))
+            from spinn_emu.chip import NnOp
+            self.chip.boot_now(sv, BOOT_READY_DELAY)
+            self.chip.flood(NnOp.BOOT, data=int(BOOT_READY_DELAY * 1000), extra=sv)
+
+    # --- SDP intake (udp_pkt) -------------------------------------------------------
+    def _on_udp(self, sock, rx_port):
+        for _ in range(64):
+            try:
+                data, (ip, port) = sock.recvfrom(4096)
+            except BlockingIOError:
+                return
+            except OSError:
+                return
+            self._capture(ip, port, self.host, rx_port, data)
+            if not self.chip.booted:
+                continue                          # unbooted: SCP is ignored
+            try:
+                if rx_port == C.SCP_PORT:
+                    self._sdp_in(data, ip, port)
+                else:
+                    self._reverse_in(rx_port, data, ip, port)
+            except Exception:
+                log.exception("datagram from %s:%d dropped", ip, port)
+
+    def _sdp_in(self, data, ip, port):
+        try:
+            msg = decode_udp(data)
+        except ProtocolError:
+            self.dropped += 1
+            return
+        me = self.chip
+        dest_x, dest_y = msg.dest_x, msg.dest_y
+        if msg.dest_addr == 0xFFFF:
+            dest_x, dest_y = me.x, me.y
+        msg = msg.replace(dest_x=dest_x, dest_y=dest_y, srce_x=me.x, srce_y=me.y)
+        key = None
+        if msg.flags & C.SDPF_REPLY:
+            key = (ip, port, bytes(data[2:]))
+            seen = self.dedupe.get(key)
+            if seen is not None and seen[0] > time.monotonic():
+                if seen[1] is not None:
+                    self._send(self.scp, seen[1], ip, port)
+                return
+            if msg.tag == C.TAG_NONE:
+                t = self.tags.new_transient(bytes(int(o) for o in ip.split(".")), port, key)
+                if t is None:
+                    self.dropped += 1            # all 8 pool tags busy: SC&MP drops it
+                    return
+                msg = msg.replace(tag=t)
+            self.dedupe[key] = [time.monotonic() + RETRY_WINDOW, None]
+        me.route_sdp(msg)
+
+    def _reverse_in(self, rx_port, data, ip, port):
+        for t in range(C.TAG_FIXED_SIZE):
+            e = self.tags.tags[t]
+            if e.valid and e.reverse and e.rx_port == rx_port:
+                if len(data) > C.MAX_SDP_DATA:
+                    self.dropped += 1
+                    return
+                msg = SdpMessage(0x07, t, e.dest_port, C.PORT_ETH, e.dest_addr >> 8,
+                                 e.dest_addr & 0xFF, self.chip.x, self.chip.y, bytes(data))
+                e.count += 1
+                self.chip.route_sdp(msg)
+                return
+
+    # --- output (eth_send_msg) --------------------------------------------------------
+    def _send(self, sock, payload, ip, port):
+        try:
+            sock.sendto(payload, (ip, port))
+        except OSError as e:
+            log.debug("send to %s:%d failed: %s", ip, port, e)
+            return
+        self._capture(self.host, sock.getsockname()[1], ip, port, payload)
+
+    def send_out(self, msg):
+        t = msg.tag
+        if t >= len(self.tags.tags):
+            return
+        e = self.tags.tags[t]
+        if not e.valid or e.tx_port == 0:
+            return
+        payload = msg.data if e.strip else encode_udp(msg)
+        sock = self.reverse.get(e.rx_port, self.scp) if e.reverse else self.scp
+        self._send(sock, payload, e.ip_str, e.tx_port)
+        e.count += 1
+        if e.flags & C.IPFLAG_TRANS:
+            if e.dedupe_key is not None and e.dedupe_key in self.dedupe:
+                self.dedupe[e.dedupe_key][1] = payload
+            self.tags.clear(t)
+
+    # --- reverse IP tags ------------------------------------------------------------------
+    def open_reverse(self, tag, rx_port):
+        if rx_port in self.reverse:
+            return True
+        try:
+            s = _udp(self.host, rx_port)
+        except OSError as e:
+            log.info("reverse IP tag %d: cannot bind %s:%d: %s", tag, self.host, rx_port, e)
+            return False
+        self.reverse[rx_port] = s
+        self.chip.sel.register(s, 1, lambda sock, p=rx_port: self._on_udp(sock, p))
+        return True
+
+    def close_reverse(self, tag):
+        e = self.tags.tags[tag]
+        others = [t for t in range(C.TAG_FIXED_SIZE) if t != tag and self.tags.tags[t].valid
+                  and self.tags.tags[t].reverse and self.tags.tags[t].rx_port == e.rx_port]
+        s = self.reverse.pop(e.rx_port, None) if not others else None
+        if s is not None:
+            self.chip.sel.unregister(s)
+            s.close()

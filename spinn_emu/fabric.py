@@ -1,0 +1,98 @@
+"""Inter-chip links between the chip processes.
+
+Each chip process owns one Unix datagram socket, its *inbox*, in the board's
+private directory. A frame sent on link ``l`` goes to the inbox of the chip
+that link reaches, tagged with the link it arrives on, ``(l + 3) % 6``
+(chip-and-kernels §1.2). Only the links of the SpiNN-3 partial torus exist
+(§1.3). A dead neighbour shows as a refused send: the link is down.
+
+Frame (our fabric's own format, never seen by a host): see :data:`Frame`.
+"""
+import os
+import socket
+from enum import IntEnum
+
+from construct import GreedyBytes, Int8ul, Int16ul, Struct
+
+from spinn_emu.consts import link_dest
+
+
+class FrameKind(IntEnum):
+    SDP = 1            # an SDP message (header + data) travelling by P2P
+    NN = 2             # a nearest-neighbour flood (signals, stop, flood fill, boot)
+    PEEK = 3           # read a neighbour's memory over a link (NN peek)
+    PEEK_REPLY = 4
+    POKE = 5           # write a neighbour's memory over a link (NN poke)
+    POKE_REPLY = 6
+    COUNT = 7          # P2P core-state count request (CMD_COUNT, legacy SIG count)
+    COUNT_REPLY = 8
+    MC = 9             # multicast packets (the tick engine)
+
+
+Frame = Struct(
+    "kind" / Int8ul,
+    "link" / Int8ul,       # arrival link at the receiver; 0xFF = not over a link
+    "src_x" / Int8ul,
+    "src_y" / Int8ul,
+    "dst_x" / Int8ul,
+    "dst_y" / Int8ul,
+    "hops" / Int16ul,
+    "payload" / GreedyBytes,
+)
+FRAME_HDR = 8
+MAX_HOPS = 32
+
+
+def inbox_path(sock_dir, x, y):
+    return os.path.join(sock_dir, f"chip_{x}_{y}.sock")
+
+
+class Fabric:
+    """One chip's end of the links."""
+
+    def __init__(self, sock_dir, me, links):
+        self.sock_dir = sock_dir
+        self.me = me
+        self.links = tuple(sorted(links))
+        self.neighbour = {l: link_dest(me[0], me[1], l) for l in self.links}
+        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+        path = inbox_path(sock_dir, *me)
+        if os.path.exists(path):
+            os.unlink(path)
+        self.sock.bind(path)
+        self.sock.setblocking(False)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        self.sent = 0
+        self.refused = 0
+
+    def fileno(self):
+        return self.sock.fileno()
+
+    def close(self):
+        self.sock.close()
+
+    def send_link(self, link, kind, payload, dst=(0, 0), src=None, hops=0):
+        """Send a frame out on ``link``; False if the link is absent or down."""
+        if link not in self.neighbour:
+            return False
+        nx, ny = self.neighbour[link]
+        src = src or self.me
+        frame = Frame.build(dict(kind=kind, link=(link + 3) % 6, src_x=src[0], src_y=src[1],
+                                 dst_x=dst[0], dst_y=dst[1], hops=hops, payload=payload))
+        try:
+            self.sock.sendto(frame, inbox_path(self.sock_dir, nx, ny))
+        except (ConnectionRefusedError, FileNotFoundError, BlockingIOError, OSError):
+            self.refused += 1
+            return False
+        self.sent += 1
+        return True
+
+    def recv(self):
+        """-> Container(kind, link, src_x, ..., payload), or None when empty."""
+        try:
+            raw = self.sock.recv(1 << 20)
+        except BlockingIOError:
+            return None
+        if len(raw) < FRAME_HDR:
+            return None
+        return Frame.parse(raw)

@@ -1,0 +1,138 @@
+"""The multicast routing table and SARK's router-entry allocator.
+
+Two copies exist, as on a chip (chip-and-kernels §2.2, protocols §3.4.6):
+
+* the hardware table: key CAM, mask CAM and 24-bit route RAM (1024 entries),
+  mapped at RTR_BASE + 0x8000 / 0xC000 / 0x4000;
+* SARK's shadow ``rtr_copy`` (1025 x 16-byte ``{next, free, route, key,
+  mask}``) in the system heap, whose route word carries ``app_id << 24`` and
+  whose ``next``/``free`` fields are the allocator's block list
+  (``sark_alloc.c``: rtr_alloc_id / rtr_free / rtr_free_id / rtr_alloc_max).
+"""
+import numpy as np
+
+from spinn_emu.consts import MC_TABLE_SIZE, RTR_ALLOC_FIRST
+
+RTR_ALLOC_LAST = MC_TABLE_SIZE          # 1024
+FREE_KEY = 0xFFFFFFFF                   # rtr_mc_clear: never matches
+FREE_MASK = 0x00000000
+FREE_ROUTE = 0xFF000000
+_APP_FREE_MASK = 0xE0FF                 # rtr_free_id's FREE_MASK
+
+RTR_ENTRY_DTYPE = np.dtype([("next", "<u2"), ("free", "<u2"), ("route", "<u4"),
+                            ("key", "<u4"), ("mask", "<u4")])
+
+
+class McTable:
+    """Hardware MC table plus its SARK copy and allocator."""
+
+    def __init__(self):
+        self.key = np.full(MC_TABLE_SIZE, FREE_KEY, np.uint32)
+        self.mask = np.zeros(MC_TABLE_SIZE, np.uint32)
+        self.route = np.zeros(MC_TABLE_SIZE, np.uint32)
+        self.copy = np.zeros(MC_TABLE_SIZE + 1, RTR_ENTRY_DTYPE)
+        self.rtr_free = RTR_ALLOC_FIRST     # sv->rtr_free
+        self.init()
+
+    # --- rtr_mc_init / rtr_mc_clear / rtr_mc_set -------------------------------
+    def init(self):
+        """CMD_RTR op 0: clear every entry and reset the allocator."""
+        self.clear(0, MC_TABLE_SIZE)
+        self.copy["next"] = 0
+        self.copy["free"] = 0
+        self.copy["next"][RTR_ALLOC_FIRST] = RTR_ALLOC_LAST
+        self.rtr_free = RTR_ALLOC_FIRST
+
+    def clear(self, start, count):
+        end = start + count
+        self.key[start:end] = FREE_KEY
+        self.mask[start:end] = FREE_MASK
+        self.route[start:end] = 0
+        self.copy["key"][start:end] = FREE_KEY
+        self.copy["mask"][start:end] = FREE_MASK
+        self.copy["route"][start:end] = FREE_ROUTE
+
+    def set(self, entry, key, mask, route, app_id):
+        self.key[entry] = key
+        self.mask[entry] = mask
+        self.route[entry] = route & 0xFFFFFF
+        self.copy["key"][entry] = key
+        self.copy["mask"][entry] = mask
+        self.copy["route"][entry] = ((app_id & 0xFF) << 24) | (route & 0xFFFFFF)
+
+    # --- allocator -------------------------------------------------------------
+    def alloc(self, size, app_id):
+        """rtr_alloc_id: first entry of a block of ``size`` entries, or 0."""
+        if size == 0:
+            return 0
+        nxt_f, free_f = self.copy["next"], self.copy["free"]
+        prev, blk = 0, self.rtr_free
+        while blk != 0:
+            nxt = int(nxt_f[blk])
+            new = blk + size
+            if new > nxt:
+                prev, blk = blk, int(free_f[blk])
+                continue
+            if new < nxt:
+                nxt_f[new] = nxt
+                nxt_f[blk] = new
+                free_f[new] = free_f[blk]
+                free_f[blk] = new
+            if prev:
+                free_f[prev] = free_f[blk]
+            else:
+                self.rtr_free = int(free_f[blk])
+            free_f[blk] = (app_id & 0xFF) | 0x8000
+            return blk
+        return 0
+
+    def is_allocated(self, entry):
+        return (RTR_ALLOC_FIRST <= entry < RTR_ALLOC_LAST
+                and int(self.copy["free"][entry]) & 0x8000 != 0
+                and int(self.copy["next"][entry]) != 0)
+
+    def free(self, entry, clear):
+        """rtr_free: release the block starting at ``entry``."""
+        if not (RTR_ALLOC_FIRST <= entry < RTR_ALLOC_LAST):
+            return
+        nxt_f, free_f = self.copy["next"], self.copy["free"]
+        if clear:
+            self.clear(entry, int(nxt_f[entry]) - entry)
+        prev, nxt = 0, self.rtr_free
+        while nxt != 0:
+            if entry < nxt:
+                break
+            prev, nxt = nxt, int(free_f[nxt])
+        free_f[entry] = nxt
+        if prev:
+            free_f[prev] = entry
+        else:
+            self.rtr_free = entry
+        if nxt != 0 and nxt_f[entry] == nxt:
+            nxt_f[entry] = nxt_f[nxt]
+            free_f[entry] = free_f[nxt]
+        if prev != 0 and nxt_f[prev] == entry:
+            nxt_f[prev] = nxt_f[entry]
+            free_f[prev] = free_f[entry]
+
+    def free_id(self, app_id, clear):
+        """rtr_free_id: free every block of ``app_id``; returns the block count."""
+        nxt_f, free_f = self.copy["next"], self.copy["free"]
+        want = (app_id & 0xFF) | 0x8000
+        blk, count = RTR_ALLOC_FIRST, 0
+        while nxt_f[blk] != 0:
+            if int(free_f[blk]) & _APP_FREE_MASK == want:
+                self.free(blk, clear)
+                count += 1
+            blk = int(nxt_f[blk])
+        return count
+
+    def max_free(self):
+        """rtr_alloc_max: the largest free block (1023 when empty)."""
+        nxt_f, free_f = self.copy["next"], self.copy["free"]
+        best, blk = 0, self.rtr_free
+        while blk != 0:
+            if nxt_f[blk] != 0:
+                best = max(best, int(nxt_f[blk]) - blk)
+            blk = int(free_f[blk])
+        return best
