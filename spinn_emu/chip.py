@@ -318,9 +318,19 @@ class Chip:
         self.fabric.close()
 
 
+def _set_process_name(name):
+    """Name the process (``/proc/PID/comm``) so ``ps`` shows which chip it is."""
+    try:
+        import ctypes
+        ctypes.CDLL(None).prctl(15, name.encode()[:15], 0, 0, 0)     # PR_SET_NAME
+    except (OSError, AttributeError):
+        pass
+
+
 def run_chip(cfg):
     """Entry point of a chip process."""
     os.setpgid(0, 0)            # group signals (Ctrl-C, timeout) reach the supervisor only
+    _set_process_name(f"spinn_emu {cfg.x},{cfg.y}")
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     chip = None
 

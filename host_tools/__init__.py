@@ -1,0 +1,1 @@
+"""spinn_host: the host toolchain. Talks to a board only over UDP."""
