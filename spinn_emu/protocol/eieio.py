@@ -9,7 +9,8 @@ flags. Layout of the data header (FEC ``eieio.h`` ``eieio_bit_offsets``; SM
     14    F  PREFIX_UPPER          prefix applies to the upper half-word
     13    D  APPLY_PAYLOAD_PREFIX  a payload prefix follows (u16 for types 0/1, u32 for 2/3)
     12    T  PAYLOAD_IS_TIMESTAMP  payloads (or the payload prefix) are timestamps
-    11:10    PACKET_TYPE           0 KEY_16_BIT, 1 KEY_PAYLOAD_16_BIT, 2 KEY_32_BIT, 3 KEY_PAYLOAD_32_BIT
+    11:10    PACKET_TYPE           0 KEY_16_BIT, 1 KEY_PAYLOAD_16_BIT,
+                                   2 KEY_32_BIT, 3 KEY_PAYLOAD_32_BIT
     9:8      tag                   2-bit tag (normally 0)
     7:0      COUNT                 number of events
 
@@ -44,7 +45,7 @@ from typing import NamedTuple
 import numpy as np
 from construct import (Array, BitsInteger, BitStruct, ByteSwapped, ConstructError, Flag,
                        GreedyBytes, If, IfThenElse, Int8ul, Int16ul, Int32ul, Padding,
-                       Struct, Switch, Terminated, this)
+                       Struct, Terminated, this)
 
 from spinn_emu.protocol.errors import ProtocolError
 
@@ -225,18 +226,15 @@ class DataReadAck(NamedTuple):
 class EieioCommand:
     """One EIEIO command packet; which fields are used depends on ``command``.
 
-    ========================== ===================================================
-    command                    fields
-    ========================== ===================================================
-    1 DATABASE                 ``database_path`` (``None`` = the bare ack)
-    2-5, 10, 11                none
-    6 SPINNAKER_REQUEST_BUFFERS ``x, y, p, region_id, sequence_no, space_available``
-    7 HOST_SEND_SEQUENCED_DATA ``region_id, sequence_no, data`` (an :class:`EieioData`)
-    8 SPINNAKER_REQUEST_READ_DATA ``x, y, p, sequence_no, requests`` (:class:`ReadRequest`)
-    9 HOST_DATA_READ           ``sequence_no, requests`` (:class:`DataReadAck`)
-    12 HOST_DATA_READ_ACK      ``sequence_no``
-    other (0, 13-16383)        ``raw``: the body bytes, uninterpreted
-    ========================== ===================================================
+    * 1 DATABASE: ``database_path`` (``None`` = the bare acknowledgement)
+    * 2-5, 10, 11: no body
+    * 6 SPINNAKER_REQUEST_BUFFERS: ``x, y, p, region_id, sequence_no, space_available``
+    * 7 HOST_SEND_SEQUENCED_DATA: ``region_id, sequence_no, data`` (an :class:`EieioData`)
+    * 8 SPINNAKER_REQUEST_READ_DATA: ``x, y, p, sequence_no, requests``
+      (up to 7 :class:`ReadRequest`)
+    * 9 HOST_DATA_READ: ``sequence_no, requests`` (:class:`DataReadAck`)
+    * 12 HOST_DATA_READ_ACK: ``sequence_no``
+    * any other id (0, 13-16383): ``raw``, the body bytes uninterpreted
     """
     command: int
     database_path: str | None = None
@@ -513,8 +511,6 @@ def decode_eieio_command(raw):
                             sequence_no=b.sequence_no, space_available=b.space_available)
     if c == EieioCommandId.HOST_SEND_SEQUENCED_DATA:
         b = _parse_body(HostSendSequencedDataBody, body, "HOST_SEND_SEQUENCED_DATA")
-        if len(body) < 2:
-            raise ProtocolError("EIEIO HOST_SEND_SEQUENCED_DATA is truncated before region/seq")
         return EieioCommand(c, region_id=b.region_id, sequence_no=b.sequence_no,
                             data=decode_eieio_data(bytes(b.data)))
     if c == EieioCommandId.SPINNAKER_REQUEST_READ_DATA:

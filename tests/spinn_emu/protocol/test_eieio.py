@@ -31,7 +31,8 @@ def spinnman_data(msg):
     """Build the same packet with spinnman's classes (an independent encoder)."""
     hdr = EIEIODataHeader(
         EIEIOType(int(msg.type)), tag=msg.tag, prefix=msg.prefix,
-        prefix_type=EIEIOPrefix.UPPER_HALF_WORD if msg.prefix_upper else EIEIOPrefix.LOWER_HALF_WORD,
+        prefix_type=(EIEIOPrefix.UPPER_HALF_WORD if msg.prefix_upper
+                     else EIEIOPrefix.LOWER_HALF_WORD),
         payload_base=msg.payload_prefix, is_time=msg.timestamp)
     m = EIEIODataMessage(hdr)
     if msg.payloads is None:
@@ -217,8 +218,8 @@ def test_command_header_bytes():
     (EieioCommand(EieioCommandId.STOP_PAUSE_NOTIFICATION), NotificationProtocolPauseStop()),
     (EieioCommand(EieioCommandId.START_RESUME_NOTIFICATION), NotificationProtocolStartResume()),
     (EieioCommand(EieioCommandId.DATABASE), NotificationProtocolDatabaseLocation()),
-    (EieioCommand(EieioCommandId.DATABASE, database_path="/tmp/run 1/input_output_database.sqlite3"),
-     NotificationProtocolDatabaseLocation("/tmp/run 1/input_output_database.sqlite3")),
+    (EieioCommand(EieioCommandId.DATABASE, database_path="/tmp/run 1/io_database.sqlite3"),
+     NotificationProtocolDatabaseLocation("/tmp/run 1/io_database.sqlite3")),
     (EieioCommand(EieioCommandId.SPINNAKER_REQUEST_BUFFERS, x=1, y=0, p=3, region_id=3,
                   sequence_no=9, space_available=0x12345),
      SpinnakerRequestBuffers(1, 0, 3, 3, 9, 0x12345)),
