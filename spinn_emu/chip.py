@@ -108,6 +108,8 @@ class Chip:
         self.ff = None
         self.counting = False
         self.fabric = Fabric(cfg.sock_dir, self.me, self.links)
+        from spinn_emu.tick_engine import TickEngine
+        self.engine = TickEngine(self)
         self.sel = selectors.DefaultSelector()
         self.sel.register(self.fabric.sock, selectors.EVENT_READ, self._on_fabric)
         self.eth = None
@@ -282,7 +284,9 @@ class Chip:
         if kind in (FrameKind.SDP, FrameKind.COUNT, FrameKind.COUNT_REPLY) and dest != self.me:
             self.send_p2p(dest, kind, bytes(fr.payload), fr.hops)
             return
-        if kind == FrameKind.SDP:
+        if kind == FrameKind.MC:
+            self.engine.on_batch(fr.link, bytes(fr.payload))
+        elif kind == FrameKind.SDP:
             self.route_sdp(decode_sdp(bytes(fr.payload)))
         elif kind in (FrameKind.COUNT, FrameKind.COUNT_REPLY):
             from spinn_emu.core.scamp.cmd_app import p2p_count_frame

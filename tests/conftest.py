@@ -57,7 +57,9 @@ class Board:
 
 
 def new_host():
-    return f"127.0.0.{next(_next_addr)}"
+    """A loopback address no other board (e.g. a concurrent run) is using."""
+    from host_tools.board import free_loopback_host
+    return free_loopback_host(first=next(_next_addr) % 200 + 10)
 
 
 @pytest.fixture(scope="module")

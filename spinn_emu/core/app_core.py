@@ -7,7 +7,6 @@ SYNC0 --SYNC0 signal--> RUN; RUN --PAUSE--> PAUSE --CONT--> RUN;
 STOP (any state) --> IDLE; EXIT --> EXIT; bad image --> RTE (reason in IOBUF).
 """
 import logging
-import time
 
 from spinn_emu import consts as C
 from spinn_emu.core.aplx import IMAGE_SIZE, ImageError, kernel_class, parse_image
@@ -16,7 +15,14 @@ from spinn_emu.protocol.structs import (VCPU_OFF_APP_NAME, VCPU_OFF_IOBUF, VCPU_
                                         VCPU_OFF_SW_VER)
 
 S = C.CpuState
-RTE_SWERR = 13          # our rt_code for "refused image / bad configuration"
+RTE_SWERR = 13
+# FEC simulation control (SDP port 3; simulation.h)
+SIMULATION_CONTROL_PORT = 3
+CMD_STOP = 6
+CMD_RUNTIME = 7
+CMD_PROVENANCE_EXIT = 8
+CMD_CLEAR_IOBUF = 9
+CMD_PAUSE = 10          # our rt_code for "refused image / bad configuration"
 log = logging.getLogger("spinn_emu.core")
 
 
@@ -31,6 +37,11 @@ class AppCore:
         self.vcpu = C.VCPU_BASE + C.VCPU_SIZE * p
         self.kernel = None
         self.iobuf = 0
+        self.end_tick = None            # first tick this core will not run (None: no end)
+        self.pending_run_ticks = None   # set by SDP port 3 CMD_RUNTIME
+        self.next_sync = S.CPU_STATE_SYNC0
+        self.overruns = 0
+        self.ticks_run = 0
         chip.mem.write(self.vcpu + 45, bytes([p]))           # phys_cpu
         self.write_vcpu(VCPU_OFF_SW_VER, C.SLLT_VER_NUM)
         chip.set_cpu_state(p, S.CPU_STATE_IDLE)
@@ -96,7 +107,40 @@ class AppCore:
         except KernelError as e:
             self._rte(f"{self.kernel.name}: {e}")
             return
+        except Exception as e:                              # a bad region must not kill the chip
+            self._rte(f"{self.kernel.name}: configuration rejected: {e!r}")
+            return
+        self.overruns = self.ticks_run = 0
+        self.next_sync = S.CPU_STATE_SYNC1
         self.state = S.CPU_STATE_SYNC0
+
+    @property
+    def lockstep(self):
+        return self.kernel is not None and getattr(self.kernel, "lockstep", False)
+
+    def _begin_run(self):
+        """SYNC0/SYNC1 released the core: it runs from the engine's next tick."""
+        self.state = S.CPU_STATE_RUN
+        if self.lockstep:
+            ticks = self.pending_run_ticks
+            if ticks is None:
+                ticks = self.kernel.run_ticks
+            self.pending_run_ticks = None
+            self.end_tick = None if not ticks else self.chip.engine.next_tick + ticks
+
+    def run_finished(self, t):
+        """The tick engine ran this core's last tick of the run: pause (FEC
+        simulation_handle_pause_resume); a new runtime then puts it in the
+        next SYNC state."""
+        self.state = S.CPU_STATE_PAUSE
+        self.end_tick = None
+        try:
+            self.kernel.pause(t)
+        except Exception as e:
+            self.kernel_failed(f"pause: {e!r}")
+
+    def kernel_failed(self, reason):
+        self._rte(f"{getattr(self.kernel, 'name', 'kernel')} failed: {reason}")
 
     def _rte(self, reason):
         self.log(f"RTE: {reason}\n")
@@ -131,10 +175,10 @@ class AppCore:
                 self._start_kernel()
         elif sig == C.Signal.SIG_SYNC0:
             if st == S.CPU_STATE_SYNC0:
-                self.state = S.CPU_STATE_RUN
+                self._begin_run()
         elif sig == C.Signal.SIG_SYNC1:
             if st == S.CPU_STATE_SYNC1:
-                self.state = S.CPU_STATE_RUN
+                self._begin_run()
         elif sig == C.Signal.SIG_PAUSE:
             if st == S.CPU_STATE_RUN:
                 self.state = S.CPU_STATE_PAUSE
@@ -149,9 +193,43 @@ class AppCore:
             self.kernel.on_signal(sig)
 
     def timer_tick(self):
-        if self.kernel is not None and self.state == S.CPU_STATE_RUN:
+        """The chip's free-running 1 kHz timer, for kernels outside the lockstep."""
+        if self.kernel is not None and not self.lockstep and self.state == S.CPU_STATE_RUN:
             self.kernel.tick()
 
     def on_sdp(self, msg):
-        if self.kernel is not None:
+        if self.kernel is None:
+            return
+        if self.lockstep and msg.dest_port == SIMULATION_CONTROL_PORT:
+            self._simulation_control(msg)
+        else:
             self.kernel.on_sdp(msg)
+
+    def _simulation_control(self, msg):
+        """FEC simulation.c simulation_control_scp_callback (SDP port 3)."""
+        from spinn_emu.core.scamp.dispatch import Ctx, ok
+        from spinn_emu.protocol.errors import ProtocolError
+        from spinn_emu.protocol.scp import decode_request
+        try:
+            req = decode_request(msg.data)
+        except ProtocolError:
+            return
+        cmd = req.cmd_rc
+        if cmd == CMD_RUNTIME:
+            self.pending_run_ticks = None if req.arg2 else req.arg1
+            if self.state == S.CPU_STATE_PAUSE:
+                self.state = self.next_sync
+                self.next_sync = (S.CPU_STATE_SYNC0 if self.next_sync == S.CPU_STATE_SYNC1
+                                  else S.CPU_STATE_SYNC1)
+        elif cmd in (CMD_STOP, CMD_PROVENANCE_EXIT):
+            self.stop_kernel()
+            self.state = S.CPU_STATE_EXIT
+        elif cmd == CMD_CLEAR_IOBUF:
+            self.clear_iobuf()
+        elif cmd == CMD_PAUSE:
+            self.end_tick = self.chip.engine.next_tick
+        else:
+            self.kernel.on_sdp(msg)
+            return
+        seq = req.seq
+        Ctx(self.chip, msg, seq, self.p).finish(ok())

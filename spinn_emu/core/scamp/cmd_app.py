@@ -94,14 +94,15 @@ def cmd_sig(chip, req, ctx):
     """arg1 = 0 MC (root chip only), 1 legacy P2P count (rig), 2 NN;
     arg2 = signal << 16 | app_mask << 8 | app_id."""
     from spinn_emu.chip import NnOp
+    from spinn_emu.core.scamp.cmd_nn import sync_start_time
     kind = req.arg1
     if kind == 0:
         if not chip.is_eth:
             return err(ScpRc.RC_ARG)
-        chip.flood(NnOp.SIGNAL, data=req.arg2)
+        chip.flood(NnOp.SIGNAL, data=req.arg2, extra=sync_start_time())
         return ok()
     if kind == 2:
-        chip.flood(NnOp.SIGNAL, data=req.arg2)
+        chip.flood(NnOp.SIGNAL, data=req.arg2, extra=sync_start_time())
         return ok()
     if kind == 1:
         # SC&MP 3.x region count: arg2 = level << 26 | 1 << 22 | op << 20 |

@@ -5,25 +5,15 @@ NNP arg1 is an NN key (opcode 27:24). SIG0 with payload op 5 signals an
 application (spinnman's stop); FFS / FFCS / FFE and CMD_FFD are rig's
 flood-fill load. FFCS keeps SC&MP 3.x's region filter, which rig relies on.
 """
+import struct
+import time
+
 from spinn_emu import consts as C
 from spinn_emu.consts import NnCmd, ScpRc
 from spinn_emu.core.scamp.dispatch import err, ok
 from spinn_emu.memory import MemoryFault
+from spinn_emu.protocol.nn import chip_in_region
 from spinn_emu.protocol.scp import split_signal_word
-
-
-def chip_in_region(region, x, y):
-    """SC&MP 3.x region word: x_base 31:24, y_base 23:18, level 17:16, bitmap 15:0.
-    A zero bitmap selects every chip."""
-    bitmap = region & 0xFFFF
-    if bitmap == 0:
-        return True
-    level = (region >> 16) & 3
-    shift = 6 - 2 * level
-    mask = 0xFF ^ ((4 << shift) - 1)
-    if (x & mask) != (region >> 24) & 0xFF or (y & mask) != (region >> 16) & 0xFC:
-        return False
-    return bool(bitmap & (1 << (((x >> shift) & 3) + 4 * ((y >> shift) & 3))))
 
 
 def cmd_nnp(chip, req, ctx):
@@ -31,7 +21,7 @@ def cmd_nnp(chip, req, ctx):
     op = (req.arg1 >> 24) & 0xF
     if op == NnCmd.NN_CMD_SIG0:
         if req.arg2 >> 28 == 5:                          # signal application
-            chip.flood(NnOp.SIGNAL, data=req.arg2 & 0x0FFFFFFF)
+            chip.flood(NnOp.SIGNAL, data=req.arg2 & 0x0FFFFFFF, extra=sync_start_time())
     elif op == NnCmd.NN_CMD_FFS:
         chip.flood(NnOp.FFS, key=(req.arg1 >> 16) & 0xFF)
     elif op == NnCmd.NN_CMD_FFCS:
@@ -53,7 +43,16 @@ def cmd_ffd(chip, req, ctx):
     return ok()
 
 
-def signal_app(chip, word):
+SYNC_LEAD = 0.010      # s between a SYNC signal leaving the root and tick 0 everywhere
+
+
+def sync_start_time():
+    """The common start time (CLOCK_MONOTONIC, shared by the chip processes)
+    carried by a signal flood, for the tick engine's pacing."""
+    return struct.pack("<d", time.monotonic() + SYNC_LEAD)
+
+
+def signal_app(chip, word, t0=None):
     """scamp-app.c signal_app on this chip."""
     sig, app_mask, app_id = split_signal_word(word)
     if sig == C.Signal.SIG_STOP:
@@ -62,6 +61,8 @@ def signal_app(chip, word):
     for p in range(1, C.NUM_CPUS):
         if (chip.core_app_id(p) & app_mask) == app_id:
             chip.cores[p].signal(sig)
+    if sig in (C.Signal.SIG_SYNC0, C.Signal.SIG_SYNC1, C.Signal.SIG_CONT):
+        chip.engine.kick(t0 if t0 is not None else time.monotonic())
 
 
 def nn_rcv(chip, nn):
@@ -70,11 +71,12 @@ def nn_rcv(chip, nn):
     if op == NnOp.BOOT:
         chip.boot_now(bytes(nn.extra), delay=nn.data / 1000.0)
     elif op == NnOp.SIGNAL:
-        signal_app(chip, nn.data)
+        extra = bytes(nn.extra)
+        signal_app(chip, nn.data, struct.unpack("<d", extra)[0] if len(extra) == 8 else None)
     elif op == NnOp.FFS:
         chip.ff = {"pid": nn.key, "mask": 0}
     elif op == NnOp.FFCS:
-        if getattr(chip, "ff", None) is not None and chip_in_region(nn.data, chip.x, chip.y):
+        if getattr(chip, "ff", None) is not None and chip_in_region(chip.x, chip.y, nn.data):
             chip.ff["mask"] |= nn.key
     elif op == NnOp.FFD:
         try:

@@ -1,0 +1,84 @@
+"""One function per board operation, over an :class:`ScpConnection`.
+
+Argument packing uses the codecs of :mod:`spinn_emu.protocol.scp`
+(protocols §3.4); nothing is re-declared here.
+"""
+import time
+
+from spinn_emu.consts import (ALLOC_TAG_RETRY, SDRAM_SYS, AllocOp, CpuState, IptagOp, RtrOp,
+                              ScpCmd, ScpRc, Signal)
+from spinn_emu.protocol.scp import (alloc_arg1, id_op_mask, iptag_arg1, rtr_arg1, signal_word)
+from spinn_emu.protocol.structs import RouterEntry
+
+# Which signals travel by MC (root chip only) and which by NN (protocols §3.4.7).
+_SIG_NN = {Signal.SIG_INIT, Signal.SIG_PWRDN, Signal.SIG_STOP, Signal.SIG_START, Signal.SIG_EXIT}
+
+
+def sdram_alloc(conn, x, y, size, app_id, tag=0):
+    """CMD_ALLOC op 0; returns the pointer (raises on failure)."""
+    flags = ALLOC_TAG_RETRY if tag else 0
+    ptr = conn.call(x, y, 0, ScpCmd.CMD_ALLOC, alloc_arg1(AllocOp.ALLOC_SDRAM, app_id, flags),
+                    size, tag, n_args=1).args[0]
+    if ptr == 0:
+        raise MemoryError(f"chip ({x},{y}) could not allocate {size} bytes for app {app_id}")
+    return ptr
+
+
+def load_routes(conn, x, y, entries, app_id):
+    """Write (key, mask, route) entries at sv->sdram_sys, ALLOC_RTR, RTR load."""
+    if not entries:
+        return
+    table = b"".join(RouterEntry.build(dict(next=i, free=0, route=r, key=k, mask=m))
+                     for i, (k, m, r) in enumerate(entries))
+    table += RouterEntry.build(dict(next=0xFFFF, free=0xFFFF, route=0xFFFFFFFF,
+                                    key=0xFFFFFFFF, mask=0xFFFFFFFF))
+    base = conn.call(x, y, 0, ScpCmd.CMD_ALLOC, alloc_arg1(AllocOp.ALLOC_RTR, app_id),
+                     len(entries), n_args=1).args[0]
+    if base == 0:
+        raise MemoryError(f"chip ({x},{y}) has no {len(entries)} free router entries")
+    conn.write(x, y, SDRAM_SYS, table)
+    conn.call(x, y, 0, ScpCmd.CMD_RTR, rtr_arg1(RtrOp.RTR_LOAD, app_id, len(entries)),
+              SDRAM_SYS, base)
+
+
+def load_application(conn, targets, image, app_id, wait=True):
+    """``targets``: {(x, y): iterable of cores}. Writes the image to each chip's
+    sdram_sys and starts it there with CMD_AR."""
+    for (x, y), cores in sorted(targets.items()):
+        mask = 0
+        for p in cores:
+            mask |= 1 << p
+        conn.write(x, y, SDRAM_SYS, image)
+        conn.call(x, y, 0, ScpCmd.CMD_AR, id_op_mask(app_id, 1 if wait else 0, mask))
+
+
+def send_signal(conn, signal, app_id):
+    kind = 2 if signal in _SIG_NN else 0
+    conn.call(255, 255, 0, ScpCmd.CMD_SIG, kind, signal_word(signal, 0xFF, app_id), 0xFFFF)
+
+
+def count_state(conn, app_id, state):
+    rep = conn.call(0, 0, 0, ScpCmd.CMD_COUNT, app_id, state, n_args=1,
+                    expected=(ScpRc.RC_OK, ScpRc.RC_P2P_NOREPLY))
+    return rep.args[0] if rep.args else 0
+
+
+def wait_for_state(conn, app_id, state, n, timeout=10.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if count_state(conn, app_id, state) >= n:
+            return
+        time.sleep(0.05)
+    raise TimeoutError(f"{n} cores of app {app_id} did not reach {CpuState(state).name}")
+
+
+def stop_application(conn, app_id):
+    """CMD_NNP SIG0 op 5 STOP to every chip (spinnman's AppStop)."""
+    conn.call(255, 255, 0, ScpCmd.CMD_NNP, 0x003F0000,
+              (5 << 28) | signal_word(Signal.SIG_STOP, 0xFF, app_id), 0x80003F00)
+
+
+def iptag_set(conn, tag, ip, port, strip=True, x=0, y=0):
+    ip_word = int.from_bytes(bytes(int(o) for o in ip.split(".")), "little")
+    conn.call(x, y, 0, ScpCmd.CMD_IPTAG, iptag_arg1(IptagOp.IPTAG_SET, tag, 1 if strip else 0),
+              port, ip_word, n_args=1)

@@ -1,0 +1,44 @@
+"""The machine as a host discovers it: P2P table from the boot chip, then
+CMD_INFO of every live chip (protocols §7.3, §3.4.11, §8.1)."""
+from dataclasses import dataclass
+
+from spinn_emu.consts import RTR_BASE_BUF, RTR_P2P_OFFSET, SV_BASE, ScpCmd
+from spinn_emu.protocol.structs import ChipInfoData, split_info_arg1
+
+
+@dataclass
+class ChipInfo:
+    x: int
+    y: int
+    n_cores: int
+    links: tuple
+    largest_rtr_block: int
+    ethernet: bool
+    largest_sdram_block: int
+    largest_sysram_block: int
+    core_states: bytes
+    ip: str
+    parent_link: int
+
+
+def chip_info(conn, x, y):
+    rep = conn.call(x, y, 0, ScpCmd.CMD_INFO, n_args=3)
+    n, links, rtr, eth = split_info_arg1(rep.args[0])
+    d = ChipInfoData.parse(rep.data[:ChipInfoData.sizeof()])
+    return ChipInfo(x, y, n, tuple(l for l in range(6) if links >> l & 1), rtr, bool(eth),
+                    rep.args[1], rep.args[2], bytes(d.cpu_state),
+                    ".".join(str(b) for b in d.ip_addr), d.parent_link)
+
+
+def discover(conn):
+    """{(x, y): ChipInfo} for every chip the boot chip's P2P table reaches."""
+    dims = conn.read(255, 255, SV_BASE + 2, 2)
+    height, width = dims[0], dims[1]
+    chips = {}
+    for x in range(width):
+        col = conn.read(255, 255, RTR_BASE_BUF + RTR_P2P_OFFSET + 128 * x, 4 * ((height + 7) // 8))
+        for y in range(height):
+            word = int.from_bytes(col[4 * (y // 8):4 * (y // 8) + 4], "little")
+            if (word >> (3 * (y % 8))) & 7 != 6:
+                chips[(x, y)] = chip_info(conn, x, y)
+    return chips

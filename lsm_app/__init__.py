@@ -1,0 +1,1 @@
+"""The thesis Liquid State Machine in closed loop with a simulated arm (coming)."""

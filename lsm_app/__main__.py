@@ -1,0 +1,15 @@
+"""``lsm``: the thesis LSM application (not built yet: see the issues)."""
+import argparse
+import sys
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="lsm", description=__doc__)
+    ap.parse_args(argv)
+    print("lsm: the closed-loop LSM is not built yet; `make demo` shows what exists",
+          file=sys.stderr)
+    return 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,318 @@
+"""The lockstep tick engine: every chip of the board runs tick T together.
+
+Per tick T, on every chip (chip-and-kernels §3.4, §6):
+
+1. each running tick kernel's timer callback, in core order; the packets
+   its core sends are routed by this chip's router;
+2. exchange rounds over the links: in round r each chip sends every
+   neighbour, on every link, one batch (possibly empty) with the packets
+   routed out on that link, and waits for one batch from every live link.
+   Arriving packets are routed again (default routing, relays, deliveries).
+   Each batch header carries the sender's total sent this round; on the
+   SpiNN-3 every chip is every other chip's neighbour, so after each round
+   every chip knows the board total and all stop after the first round in
+   which nobody sent anything. A packet is thus delivered in the tick it was
+   sent, however many hops it takes;
+3. each core that packets reached processes them (``receive``), then every
+   running core ends the tick (``end_tick``).
+
+Pacing: a chip with running cores starts tick T at ``t0 + n * period`` (real
+time, ``period = timer_period x time_scale_factor``; a tick finishing late
+is an overrun, counted in the cores' provenance) or at once (fast). A chip
+without running cores is driven by its neighbours' batches. Both pacings run
+the same ticks in the same order, so spikes are bit-identical.
+
+The session ends after the first tick in which no chip has a core that will
+run the next tick (round-0 headers carry that flag); a SYNC signal starts the
+next one, the tick count carrying on.
+"""
+import logging
+import time
+
+import numpy as np
+from construct import Int8ul, Int16ul, Int32ul, Padding, Struct
+
+from spinn_emu.consts import NUM_CPUS, CpuState
+from spinn_emu.core.tick_kernel import PacketSink
+from spinn_emu.fabric import FrameKind
+from spinn_emu.router.mc import LOCAL, compact_table, mc_route
+
+log = logging.getLogger("spinn_emu.tick")
+
+McBatchHeader = Struct(
+    "tick" / Int32ul,
+    "round" / Int16ul,
+    "active" / Int8ul,          # round 0: the sender has cores running tick + 1
+    Padding(1),
+    "sent_total" / Int32ul,     # packets the sender put on all its links this round
+    "n" / Int32ul,              # packets in this batch
+)
+MC_HDR = McBatchHeader.sizeof()
+STALL_TIMEOUT = 2.0             # a neighbour silent this long in a round is taken as dead
+
+
+def encode_batch(tick, rnd, active, sent_total, keys, payloads, flags):
+    hdr = McBatchHeader.build(dict(tick=tick, round=rnd, active=int(active),
+                                   sent_total=sent_total, n=len(keys)))
+    return hdr + keys.astype("<u4").tobytes() + payloads.astype("<u4").tobytes() + \
+        flags.astype(np.uint8).tobytes()
+
+
+def decode_batch(raw):
+    h = McBatchHeader.parse(raw[:MC_HDR])
+    n = h.n
+    if len(raw) != MC_HDR + 9 * n:
+        raise ValueError(f"MC batch of {len(raw)} bytes does not hold {n} packets")
+    o = MC_HDR
+    keys = np.frombuffer(raw, "<u4", n, o)
+    pls = np.frombuffer(raw, "<u4", n, o + 4 * n)
+    flags = np.frombuffer(raw, np.uint8, n, o + 8 * n)
+    return h, keys, pls, flags
+
+
+class _Packets:
+    """Packets accumulated for one destination (a link or a core)."""
+    __slots__ = ("k", "p", "f")
+
+    def __init__(self):
+        self.k, self.p, self.f = [], [], []
+
+    def add(self, k, p, f):
+        if len(k):
+            self.k.append(k)
+            self.p.append(p)
+            self.f.append(f)
+
+    def arrays(self):
+        if not self.k:
+            z = np.zeros(0, np.uint32)
+            return z, z, np.zeros(0, np.uint8)
+        return np.concatenate(self.k), np.concatenate(self.p), np.concatenate(self.f)
+
+    def __len__(self):
+        return sum(len(k) for k in self.k)
+
+
+class TickEngine:
+    def __init__(self, chip):
+        self.chip = chip
+        self.tick = 0                 # the next tick to run
+        self.in_session = False
+        self.in_tick = False
+        self.t0 = 0.0
+        self.tick0 = 0
+        self.dead_links = set()
+        self.batches = {}             # (tick, round) -> {link: (header, keys, pls, flags)}
+        self.round = 0
+        self._table = None
+        self._table_version = None
+        self._timer = None
+        self._stall = None
+        self.overruns = 0
+        self.ticks_run = 0
+
+    @property
+    def next_tick(self):
+        """The first tick a core released now would run."""
+        return self.tick + 1 if self.in_tick else self.tick
+
+    # --- session control -------------------------------------------------------
+    def running_cores(self):
+        out = []
+        for p in range(1, NUM_CPUS):
+            c = self.chip.cores[p]
+            k = c.kernel
+            if k is not None and getattr(k, "lockstep", False) and c.state == CpuState.CPU_STATE_RUN:
+                out.append(c)
+        return out
+
+    def kick(self, t0):
+        """A SYNC signal: cores may have started running; join/continue the session."""
+        if not self.in_session:
+            self.in_session = True
+            self.t0 = t0
+            self.tick0 = self.tick
+            log.debug("chip %s: session from tick %d", self.chip.me, self.tick)
+        self._schedule()
+
+    def _pacing(self, cores):
+        if not cores:
+            return None
+        if any(c.kernel.fast for c in cores):
+            return 0.0
+        return max(c.kernel.timer_period_us * c.kernel.time_scale_factor for c in cores) / 1e6
+
+    def _schedule(self):
+        if not self.in_session or self.in_tick or self._timer is not None:
+            return
+        period = self._pacing(self.running_cores())
+        if period is None:
+            return                     # driven by the neighbours' batches
+        delay = 0.0 if period == 0 else self.t0 + (self.tick - self.tick0) * period - time.monotonic()
+        self._timer = self.chip.call_later(max(0.0, delay), self._timer_fired)
+
+    def _timer_fired(self):
+        self._timer = None
+        if not self.in_tick and self.in_session:
+            self.begin_tick()
+
+    # --- one tick ----------------------------------------------------------------
+    def _router_table(self):
+        mc = self.chip.mc
+        ver = (mc.key.tobytes(), mc.mask.tobytes(), mc.route.tobytes())
+        if ver != self._table_version:
+            self._table_version = ver
+            self._table = compact_table(mc.key, mc.mask, mc.route)
+        return self._table
+
+    def _route(self, keys, pls, flags, src_link):
+        """Route a batch; deliveries to self.inbox, link output to self.out."""
+        if len(keys) == 0:
+            return
+        tk, tm, tr = self._router_table()
+        routes = np.zeros(len(keys), np.uint32)
+        src = np.full(len(keys), src_link, np.int64)
+        mc_route(keys, src, tk, tm, tr, self.chip.rtr.counters, routes)
+        for l in range(6):
+            sel = (routes >> np.uint32(l)) & 1
+            if sel.any():
+                idx = np.nonzero(sel)[0]
+                self.out[l].add(keys[idx], pls[idx], flags[idx])
+        for p in range(1, NUM_CPUS):
+            sel = (routes >> np.uint32(6 + p)) & 1
+            if sel.any():
+                idx = np.nonzero(sel)[0]
+                self.inbox[p].add(keys[idx], pls[idx], flags[idx])
+
+    def begin_tick(self):
+        chip = self.chip
+        self.in_tick = True
+        self.cores = self.running_cores()
+        self.started = time.monotonic()
+        self.inbox = {p: _Packets() for p in range(1, NUM_CPUS)}
+        self.out = {l: _Packets() for l in range(6)}
+        sink = PacketSink()
+        t = self.tick
+        for c in self.cores:
+            try:
+                c.kernel.tick(t, sink)
+            except Exception as e:                         # never lose the chip
+                c.kernel_failed(f"tick {t}: {e!r}")
+        keys, pls, flags = sink.arrays()
+        self._route(keys, pls, flags, LOCAL)
+        self.round = 0
+        self._send_round()
+
+    def _active_after(self):
+        t = self.tick
+        return any(c.end_tick is None or t + 1 < c.end_tick for c in self.cores)
+
+    def _live_links(self):
+        return [l for l in self.chip.links if l not in self.dead_links]
+
+    def _send_round(self):
+        chip = self.chip
+        live = self._live_links()
+        sent_total = sum(len(self.out[l]) for l in live)
+        active = self._active_after() if self.round == 0 else False
+        self.my_active = active if self.round == 0 else self.my_active
+        self.my_sent = sent_total
+        for l in live:
+            k, p, f = self.out[l].arrays()
+            payload = encode_batch(self.tick, self.round, active, sent_total, k, p, f)
+            if not chip.fabric.send_link(l, FrameKind.MC, payload):
+                self.dead_links.add(l)
+        self.out = {l: _Packets() for l in range(6)}
+        self.chip.cancel(self._stall)
+        self._stall = self.chip.call_later(STALL_TIMEOUT, self._stalled, self.tick, self.round)
+        self._try_complete_round()
+
+    def _stalled(self, tick, rnd):
+        if self.in_tick and (self.tick, self.round) == (tick, rnd):
+            got = self.batches.get((tick, rnd), {})
+            for l in self._live_links():
+                if l not in got:
+                    log.info("chip %s: no batch on link %d for tick %d: link taken as down",
+                             self.chip.me, l, tick)
+                    self.dead_links.add(l)
+            self._try_complete_round()
+
+    def on_batch(self, link, raw):
+        h, keys, pls, flags = decode_batch(raw)
+        self.batches.setdefault((h.tick, h.round), {})[link] = (h, keys, pls, flags)
+        if not self.in_tick:
+            if h.tick == self.tick and h.round == 0:
+                self.in_session = True      # driven by a neighbour
+                if self._timer is not None:
+                    self.chip.cancel(self._timer)
+                    self._timer = None
+                self.begin_tick()
+            return
+        if h.tick == self.tick and h.round == self.round:
+            self._try_complete_round()
+
+    def _try_complete_round(self):
+        if not self.in_tick:
+            return
+        key = (self.tick, self.round)
+        got = self.batches.get(key, {})
+        live = self._live_links()
+        if any(l not in got for l in live):
+            return
+        self.batches.pop(key, None)
+        self.chip.cancel(self._stall)
+        self._stall = None
+        board_sent = self.my_sent
+        seen = set()
+        any_active = self.my_active
+        for l in sorted(got):
+            h, keys, pls, flags = got[l]
+            nb = self.chip.fabric.neighbour.get(l)
+            if nb not in seen:
+                seen.add(nb)
+                board_sent += h.sent_total
+            if self.round == 0 and h.active:
+                any_active = True
+            self._route(np.ascontiguousarray(keys), np.ascontiguousarray(pls),
+                        np.ascontiguousarray(flags), l)
+        if self.round == 0:
+            self.board_active = any_active
+        if board_sent == 0:
+            self._finish_tick()
+        else:
+            self.round += 1
+            self._send_round()
+
+    def _finish_tick(self):
+        t = self.tick
+        for c in self.cores:
+            k, p, f = self.inbox[c.p].arrays()
+            try:
+                if len(k):
+                    c.kernel.receive(t, k, p, f)
+                c.kernel.end_tick(t)
+            except Exception as e:
+                c.kernel_failed(f"tick {t}: {e!r}")
+        period = self._pacing(self.cores)
+        if period:
+            deadline = self.t0 + (t + 1 - self.tick0) * period
+            if time.monotonic() > deadline:
+                self.overruns += 1
+                for c in self.cores:
+                    c.overruns += 1
+        for c in self.cores:
+            c.ticks_run += 1
+            if c.end_tick is not None and t + 1 >= c.end_tick:
+                c.run_finished(t)
+        self.ticks_run += 1
+        self.tick = t + 1
+        self.in_tick = False
+        self.batches = {k: v for k, v in self.batches.items() if k[0] >= self.tick}
+        if not self.board_active:
+            self.in_session = False
+            return
+        pending = self.batches.get((self.tick, 0))
+        if self.running_cores():
+            self._schedule()
+        elif pending:
+            self.begin_tick()                       # a neighbour has already started it
