@@ -106,8 +106,12 @@ PCAP_DIR_ENV = "SPINN_EMU_INTEROP_PCAP_DIR"
 # --------------------------------------------------------------------------
 # Deadlines
 # --------------------------------------------------------------------------
-class InteropTimeout(Exception):
-    """Raised by :func:`deadline` when a client call takes too long."""
+class InteropTimeout(BaseException):
+    """Raised by :func:`deadline` when a client call takes too long.
+
+    A ``BaseException`` so that the clients' ``except Exception`` retry and
+    wrapping code cannot swallow it (pytest reports it as a failure).
+    """
 
 
 @contextlib.contextmanager
@@ -462,4 +466,6 @@ def spinnman_writer(tmp_path_factory):
         try:
             yield writer
         finally:
-            clear_cfg_files(True)
+            # Back to the state of a fresh import: no machine, no config.
+            writer.clear_machine()
+            clear_cfg_files(False)

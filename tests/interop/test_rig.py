@@ -170,9 +170,11 @@ def test_routing_table_entries(mc, deadline, xy):
         assert {(rte.route, rte.key, rte.mask)
                 for rte, _, _ in used} == want
         assert len(used) == len(ENTRIES)
-        # app id from the copy's "free" field (rig
-        # unpack_routing_table_entry; ST sark_hw.c rtr_mc_set).
-        assert {app_id for _, app_id, _ in used} == {APP_ROUTES}
+        # app id from the copy's "free" field, which SARK's rtr_mc_set sets
+        # to 0x8000 | app id for every loaded entry (rig
+        # unpack_routing_table_entry; ST sark_hw.c).
+        app_ids = sorted((hex(rte.key), app_id) for rte, app_id, _ in used)
+        assert app_ids == sorted((hex(e.key), APP_ROUTES) for e in ENTRIES)
 
         mc.clear_routing_table_entries(x=x, y=y, app_id=APP_ROUTES)
         assert all(e is None for e in mc.get_routing_table_entries(x, y))

@@ -16,7 +16,7 @@ import logging
 import random
 import time
 from types import SimpleNamespace
-from typing import Iterable, List, Set, Tuple
+from typing import Iterable, List
 
 import pytest
 
@@ -134,9 +134,10 @@ def _wait_all_in_state(txrx, cores: CoreSubsets, state: CPUState,
         time.sleep(0.2)
 
 
-def _route_triples(entries: Iterable[MulticastRoutingEntry]
-                   ) -> Set[Tuple[int, int, int]]:
-    return {(e.key, e.mask, e.spinnaker_route) for e in entries}
+def _routes(entries: Iterable[MulticastRoutingEntry]) -> List[str]:
+    """Sorted "key/mask -> route word" strings, for readable diffs."""
+    return sorted(f"key={e.key:#010x} mask={e.mask:#010x} "
+                  f"route={e.spinnaker_route:#010x}" for e in entries)
 
 
 # ---------------------------------------------------------------------------
@@ -264,18 +265,18 @@ def test_multicast_routes(board, deadline, xy):
     get_multicast_routes (READ of sv->rtr_copy), then clear."""
     txrx = board.txrx
     x, y = xy
-    want = _route_triples(ROUTES)
+    want = _routes(ROUTES)
     with deadline(60, "multicast routes"):
         assert txrx.get_multicast_routes(x, y) == [], "table not empty"
         txrx.load_multicast_routes(x, y, ROUTES, APP_ROUTES)
 
-        got = txrx.get_multicast_routes(x, y)
-        assert _route_triples(got) == want
-        assert len(got) == len(ROUTES)
-        # The copy table's "free" field carries the app id (SM
-        # get_routes_process.py `<2xBxIII`; ST sark_hw.c rtr_mc_set).
-        assert _route_triples(
-            txrx.get_multicast_routes(x, y, APP_ROUTES)) == want
+        # sv->rtr_copy holds the route word as loaded: SARK's rtr_mc_set
+        # (ST sark_hw.c) stores `route & 0x00ffffff` there.
+        assert _routes(txrx.get_multicast_routes(x, y)) == want
+        # The copy's "free" field carries 0x8000 | app id for every loaded
+        # entry (rtr_mc_set); spinnman filters on its low byte (SM
+        # get_routes_process.py `<2xBxIII`).
+        assert _routes(txrx.get_multicast_routes(x, y, APP_ROUTES)) == want
         assert txrx.get_multicast_routes(x, y, APP_ROUTES + 1) == []
 
         txrx.clear_multicast_routes((x, y))
