@@ -234,7 +234,7 @@ class SarkHeap:
     # memory mirror
     def _write_header(self):
         free = self.free_list[0] if self.free_list else 0
-        self.mem.write(self.base, b"".join(w.to_bytes(4, "little") for w in
+        self.mem.write(self.base, b"".join((w & 0xFFFFFFFF).to_bytes(4, "little") for w in
                                            (free, self.first, self.last, self.free_bytes)))
 
     def _write_block(self, blk):
@@ -262,13 +262,16 @@ class SarkHeap:
             self.mem.write_word(self.alloc_tag_base + 4 * entry, ptr)
 
     # SARK operations
-    def alloc(self, size, app_id, tag=0):
-        """sark_xalloc: pointer to ``size`` bytes, or 0."""
+    def alloc(self, size, app_id, tag=0, retry=False):
+        """sark_xalloc: pointer to ``size`` bytes, or 0. With ``retry``
+        (ALLOC_TAG_RETRY) an (app_id, tag) already allocated with exactly this
+        usable size returns the existing block."""
         if size == 0 or tag > 255 or size > 0xFFFFFFFF:
             return 0
         entry = ((app_id & 0xFF) << 8) + tag
         if tag != 0 and entry in self.tags:
-            return 0
+            old = self.tags[entry]
+            return old if retry and self.block_size(old) == size else 0
         need = ((size + 3) & ~3) + 8
         for i, blk in enumerate(self.free_list):
             nxt = self.next[blk]
@@ -281,7 +284,7 @@ class SarkHeap:
                 self.free_list[i] = new
             else:
                 del self.free_list[i]
-            self.free_bytes -= need
+            self.free_bytes = (self.free_bytes - need) & 0xFFFFFFFF   # unsigned in SARK
             self.owner[blk] = entry
             ptr = blk + 8
             if tag != 0:
@@ -307,7 +310,7 @@ class SarkHeap:
         if entry & 0xFF:
             self.tags.pop(entry, None)
             self._set_tag(entry, 0)
-        self.free_bytes += self.next[blk] - blk
+        self.free_bytes = (self.free_bytes + self.next[blk] - blk) & 0xFFFFFFFF
         bisect.insort(self.free_list, blk)
         i = self.free_list.index(blk)
         # merge with the following block if it is free

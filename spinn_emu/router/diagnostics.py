@@ -21,13 +21,12 @@ REG_WORDS = 0x400 // 4
 LOC_MC, EXT_MC, LOC_PP, EXT_PP, LOC_NN, EXT_NN, LOC_FR, EXT_FR = range(8)
 DUMP_MC, DUMP_PP, DUMP_NN, DUMP_FR = range(8, 12)
 
-# The twelve system filters (LOC/EXT x MC/PP/NN/FR, then DUMP x 4), built from
-# SpiNNMan's filter bit fields (chip-and-kernels §2.7). Our encoding of the
-# meaning, not a transcription of sark_hw.c dgf_init.
+# The twelve filters SARK programs at boot (sark_hw.c dgf_init): LOC/EXT x
+# MC/PP/NN/FR, then DUMP x 4 (chip-and-kernels §2.7).
 _DGF_INIT = (
     0x01FE7CF1, 0x01FEBCF1, 0x01FE7CF2, 0x01FEBCF2,
     0x01FE7CF4, 0x01FEBCF4, 0x01FE7CF8, 0x01FEBCF8,
-    0x0001FFF1, 0x0001FFF2, 0x0001FFF4, 0x0001FFF8,
+    0x0001FCF1, 0x0001FCF2, 0x0001FCF4, 0x0001FCF8,
 )
 
 

@@ -5,8 +5,9 @@ Two copies exist, as on a chip (chip-and-kernels §2.2, protocols §3.4.6):
 * the hardware table: key CAM, mask CAM and 24-bit route RAM (1024 entries),
   mapped at RTR_BASE + 0x8000 / 0xC000 / 0x4000;
 * SARK's shadow ``rtr_copy`` (1025 x 16-byte ``{next, free, route, key,
-  mask}``) in the system heap, whose route word carries ``app_id << 24`` and
-  whose ``next``/``free`` fields are the allocator's block list
+  mask}``) in the system heap, holding the 24-bit route with the app_id in
+  ``free`` (rtr_mc_set), whose ``next``/``free`` fields are also the
+  allocator's block list
   (``sark_alloc.c``: rtr_alloc_id / rtr_free / rtr_free_id / rtr_alloc_max).
 """
 import numpy as np
@@ -35,11 +36,13 @@ class McTable:
         self.init()
 
     # --- rtr_mc_init / rtr_mc_clear / rtr_mc_set -------------------------------
-    def init(self):
-        """CMD_RTR op 0: clear every entry and reset the allocator."""
-        self.clear(0, MC_TABLE_SIZE)
+    def init(self, start=0):
+        """rtr_mc_init: clear entries from ``start`` (CMD_RTR op 0 keeps entry
+        0, SC&MP's own) and reset the allocator."""
+        self.clear(start, MC_TABLE_SIZE - start)
         self.copy["next"] = 0
         self.copy["free"] = 0
+        self.copy["route"][MC_TABLE_SIZE] = FREE_ROUTE
         self.copy["next"][RTR_ALLOC_FIRST] = RTR_ALLOC_LAST
         self.rtr_free = RTR_ALLOC_FIRST
 
@@ -52,13 +55,17 @@ class McTable:
         self.copy["mask"][start:end] = FREE_MASK
         self.copy["route"][start:end] = FREE_ROUTE
 
-    def set(self, entry, key, mask, route, app_id):
+    def set(self, entry, key, mask, route, app_id, virt_cpu=0):
+        """rtr_mc_set: the copy keeps the 24-bit route and, in ``free``,
+        ``0x8000 + (virt_cpu << 8) + app_id`` (where spinnman and rig read
+        the app_id)."""
         self.key[entry] = key
         self.mask[entry] = mask
         self.route[entry] = route & 0xFFFFFF
         self.copy["key"][entry] = key
         self.copy["mask"][entry] = mask
-        self.copy["route"][entry] = ((app_id & 0xFF) << 24) | (route & 0xFFFFFF)
+        self.copy["route"][entry] = route & 0xFFFFFF
+        self.copy["free"][entry] = 0x8000 + ((virt_cpu & 0x1F) << 8) + (app_id & 0xFF)
 
     # --- allocator -------------------------------------------------------------
     def alloc(self, size, app_id):

@@ -232,8 +232,6 @@ def test_bad_requests_return_zero(heap):
     assert heap.max_free() == FULL
 
 
-@pytest.mark.xfail(strict=True, reason="SarkHeap.alloc of the whole largest block makes "
-                   "free_bytes -8 and _write_header raises OverflowError (SARK's uint wraps)")
 def test_alloc_of_the_whole_heap(mem, heap):
     p = heap.alloc(FULL, 1)
     assert p == HEAP_BASE + 24

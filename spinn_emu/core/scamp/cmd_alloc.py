@@ -15,13 +15,7 @@ def cmd_alloc(chip, req, ctx):
     heap = chip.sdram_heap
     if op == AllocOp.ALLOC_SDRAM:
         size, tag = req.arg2, req.arg3
-        ptr = heap.alloc(size, app_id, tag) if tag <= 255 else 0
-        if not ptr and tag and flags & ALLOC_TAG_RETRY:
-            old = heap.tag_ptr(app_id, tag)
-            want = (size + 3) & ~3
-            if old and want <= heap.block_size(old) <= want + 8:
-                ptr = old
-        return ok(ptr)
+        return ok(heap.alloc(size, app_id, tag, retry=bool(flags & ALLOC_TAG_RETRY)))
     if op == AllocOp.FREE_SDRAM:
         return ok() if heap.free(req.arg2) else err(ScpRc.RC_ARG)
     if op == AllocOp.FREE_SDRAM_ID:

@@ -28,8 +28,6 @@ def test_fresh_table_is_all_free():
     assert t.rtr_free == 1
 
 
-@pytest.mark.xfail(strict=True, reason="McTable.init leaves copy[1024].route 0; SARK "
-                   "rtr_mc_init sets the extra copy entry's route to 0xFF000000")
 def test_extra_copy_entry_is_marked_unused():
     assert McTable().copy["route"][N] == 0xFF000000
 
@@ -39,7 +37,8 @@ def test_set_keeps_app_id_in_the_copy_only():
     t.set(5, 0x12340000, 0xFFFF0000, 0x00ABCDEF, 42)
     assert (t.key[5], t.mask[5], t.route[5]) == (0x12340000, 0xFFFF0000, 0x00ABCDEF)
     assert (t.copy["key"][5], t.copy["mask"][5]) == (0x12340000, 0xFFFF0000)
-    assert t.copy["route"][5] == (42 << 24) | 0x00ABCDEF      # protocols §3.4.6
+    assert t.copy["route"][5] == 0x00ABCDEF                   # sark_hw.c rtr_mc_set
+    assert t.copy["free"][5] == 0x8000 | 42
     t.set(6, 1, 1, 0x7F000001, 3)                     # only the 24-bit route reaches hardware
     assert t.route[6] == 1
     assert t.copy["route"][6] & 0xFFFFFF == 1
@@ -122,9 +121,11 @@ def test_free_outside_the_allocator_range_is_ignored():
 
 def test_free_id_counts_blocks_of_one_app():
     t = McTable()
-    blocks = [t.alloc(3, 7), t.alloc(3, 8), t.alloc(3, 7), t.alloc(3, 7)]
-    for e in range(blocks[0], blocks[-1] + 3):
-        t.set(e, e, 0xFFFFFFFF, 1, 7)
+    apps = [7, 8, 7, 7]
+    blocks = [t.alloc(3, a) for a in apps]
+    for b, a in zip(blocks, apps):
+        for e in range(b, b + 3):
+            t.set(e, e, 0xFFFFFFFF, 1, a)          # rtr_mc_set rewrites free with the app
     assert t.free_id(7, 1) == 3
     assert t.free_id(7, 1) == 0
     assert_free_pattern(t, blocks[0], blocks[0] + 3)

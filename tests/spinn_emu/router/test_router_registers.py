@@ -44,8 +44,6 @@ def test_boot_filters_count_local_and_external_traffic(rr):
     assert got == list(SARK_DGF_INIT[:8])
 
 
-@pytest.mark.xfail(strict=True, reason="RouterRegisters' dumped-packet filters 8-11 are "
-                   "0x0001FFFx, SARK dgf_init programs 0x0001FCFx")
 def test_boot_filters_match_sark(rr):
     got = [rr.mem.read_word(RTR + RTR_DGF0 + 4 * i) for i in range(16)]
     assert got == list(SARK_DGF_INIT)

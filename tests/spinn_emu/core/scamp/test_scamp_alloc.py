@@ -62,8 +62,6 @@ def test_alloc_failures_return_zero(scp):
     assert space(scp) == (FULL, FULL)
 
 
-@pytest.mark.xfail(strict=True, reason="SarkHeap.alloc of the whole largest block makes "
-                   "free_bytes -8 and _write_header raises OverflowError: RC_ARG, block lost")
 def test_alloc_of_exactly_the_largest_block(scp):
     assert alloc(scp, FULL) == FIRST_PTR              # the size INFO / SDRAM_SPACE report
     assert space(scp)[1] == 0

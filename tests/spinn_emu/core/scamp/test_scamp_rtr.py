@@ -85,13 +85,12 @@ def test_load_keeps_the_app_id_in_the_copy_table(scp):
     for (key, mask, route), raw in zip(ENTRIES, copy_entries(scp, base, len(ENTRIES))):
         _next, _free, c_route, c_key, c_mask = struct.unpack("<2H3I", raw)
         assert (c_key, c_mask) == (key, mask)
-        assert c_route & 0xFFFFFF == route
-        assert c_route >> 24 == 21                     # protocols §3.4.6
+        # sark_hw.c rtr_mc_set: the copy keeps the 24-bit route; the app_id
+        # goes in the free field (protocols §3.4.6 said route bits 31:24)
+        assert c_route == route
         assert c_route < 0xFF000000                    # spinnman / rig: "in use"
 
 
-@pytest.mark.xfail(strict=True, reason="McTable.set leaves rtr_copy.free alone; SARK "
-                   "rtr_mc_set writes 0x8000 + app_id there, where spinnman/rig read it")
 def test_copy_free_field_carries_the_app_id_clients_read(scp):
     # sark_hw.c rtr_mc_set (spinnaker_tools 813bfef): copy->free = 0x8000 +
     # (virt_cpu << 8) + app_id; spinnman GetMultiCastRoutesProcess unpacks
