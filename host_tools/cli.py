@@ -4,6 +4,8 @@ Without ``--board HOST`` each command starts a private emulated board and
 stops it afterwards.
 """
 import argparse
+
+from spinn_emu.cliutil import OneLineParser
 import sys
 
 from host_tools.board import BoardStartError, board
@@ -31,7 +33,7 @@ def cmd_info(args):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="spinn_host", description=__doc__)
+    ap = OneLineParser(prog="spinn_host", description=__doc__)
     ap.add_argument("--board", metavar="HOST", help="address of a booted or unbooted board")
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("info", help="boot the board if needed and describe it").set_defaults(fn=cmd_info)

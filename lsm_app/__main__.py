@@ -1,10 +1,12 @@
 """``lsm``: the thesis LSM application (not built yet: see the issues)."""
 import argparse
+
+from spinn_emu.cliutil import OneLineParser
 import sys
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="lsm", description=__doc__)
+    ap = OneLineParser(prog="lsm", description=__doc__)
     ap.parse_args(argv)
     print("lsm: the closed-loop LSM is not built yet; `make demo` shows what exists",
           file=sys.stderr)

@@ -1,5 +1,7 @@
 """``spinn_emu``: run an emulated board, write application images, check kernels."""
 import argparse
+
+from spinn_emu.cliutil import OneLineParser
 import ipaddress
 import sys
 
@@ -51,7 +53,7 @@ def main(argv=None):
     if argv and argv[0] == "golden-check":
         from spinn_emu.golden import main as golden_main
         return golden_main(argv[1:])
-    ap = argparse.ArgumentParser(prog="spinn_emu", description=__doc__)
+    ap = OneLineParser(prog="spinn_emu", description=__doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
     b = sub.add_parser("boot", help="run an emulated board in the foreground")
     b.add_argument("--board", default="spinn3", help="board type (only spinn3)")

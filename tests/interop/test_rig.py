@@ -154,11 +154,6 @@ ENTRIES = [
 ]
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "emulator defect: CMD_RTR load leaves sv->rtr_copy free = 0 in every "
-    "entry after the block head, so rig reads app_id 0; SARK rtr_mc_set "
-    "(sark_hw.c) stores free = 0x8000 | app_id in every loaded entry (see "
-    "docs/interop.md, known defects)"))
 @pytest.mark.parametrize("xy", [(0, 0), (1, 1)],
                          ids=["chip00", "chip11"])
 def test_routing_table_entries(mc, deadline, xy):

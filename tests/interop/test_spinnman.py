@@ -258,11 +258,6 @@ ROUTES = [
 ]
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "emulator defect: CMD_RTR load writes sv->rtr_copy route = app_id << 24 "
-    "| route and leaves free = 0 after the block head; SARK rtr_mc_set "
-    "(sark_hw.c) stores route & 0x00ffffff and free = 0x8000 | app_id in "
-    "every loaded entry (see docs/interop.md, known defects)"))
 @pytest.mark.parametrize("xy", [(0, 0), (1, 1)],
                          ids=["chip00", "chip11"])
 def test_multicast_routes(board, deadline, xy):
