@@ -17,7 +17,8 @@ Per tick T, on every chip (chip-and-kernels §3.4, §6):
    running core ends the tick (``end_tick``).
 
 Pacing: a chip with running cores starts tick T at ``t0 + n * period`` (real
-time, ``period = timer_period x time_scale_factor``; a tick finishing late
+time, ``period`` = the system region's timer period = dt x time_scale_factor,
+the slowest of the chip's cores; a tick finishing late
 is an overrun, counted in the cores' provenance) or at once (fast). A chip
 without running cores is driven by its neighbours' batches. Both pacings run
 the same ticks in the same order, so spikes are bit-identical.
@@ -140,7 +141,7 @@ class TickEngine:
             return None
         if any(c.kernel.fast for c in cores):
             return 0.0
-        return max(c.kernel.timer_period_us * c.kernel.time_scale_factor for c in cores) / 1e6
+        return max(c.kernel.timer_period_us for c in cores) / 1e6
 
     def _schedule(self):
         if not self.in_session or self.in_tick or self._timer is not None:

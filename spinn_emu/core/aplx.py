@@ -28,6 +28,8 @@ IMAGE_SIZE = AplxImage.sizeof()
 # kernel name -> "module:Class"
 KERNELS = {
     "idle": "spinn_emu.core.kernels.idle:IdleKernel",
+    "injector": "spinn_emu.core.kernels.injector:SpikeInjector",
+    "gatherer": "spinn_emu.core.kernels.gatherer:LivePacketGatherer",
 }
 
 

@@ -21,6 +21,9 @@ to RTE with the reason in its IOBUF.
 """
 import numpy as np
 
+from spinn_emu.memory import MemoryFault
+from spinn_emu.protocol.errors import ProtocolError
+
 
 class PacketSink:
     """Collects the multicast packets sent by local cores during one tick."""
@@ -57,9 +60,64 @@ class TickKernel:
     def __init__(self, core):
         self.core = core
         self.run_ticks = None          # None: run until stopped
-        self.timer_period_us = 1000
+        self.timer_period_us = 1000    # wall-clock us per tick in real time (dt x tsf)
         self.time_scale_factor = 1
         self.fast = False
+        self._regions = None
+
+    # --- SDRAM regions (user0 -> data-spec pointer table) ---------------------
+    def _error(self, text):
+        from spinn_emu.core.app_core import KernelError
+        return KernelError(text)
+
+    def region_table(self):
+        from spinn_emu.protocol.sdram_layout import REGION_TABLE_SIZE, parse_region_table
+        if self._regions is None:
+            mem = self.core.chip.mem
+            user0 = mem.read_word(self.core.vcpu + 112)
+            try:
+                self._regions = parse_region_table(mem.read(user0, REGION_TABLE_SIZE))
+            except (ProtocolError, MemoryFault) as e:
+                raise self._error(f"vcpu user0 = 0x{user0:08x}: {e}") from None
+        return self._regions
+
+    def region_bytes(self, rid, verify=True):
+        """The bytes of region ``rid`` (its n_words words), checksum verified."""
+        from spinn_emu.protocol.sdram_layout import verify_region
+        desc = self.region_table()[rid]
+        if not desc.used or desc.n_words == 0:
+            raise self._error(f"region {rid} is missing (pointer 0x{desc.pointer:08x}, "
+                              f"{desc.n_words} words)")
+        try:
+            data = self.core.chip.mem.read(desc.pointer, desc.size)
+            if verify:
+                verify_region(rid, desc, data)
+        except (ProtocolError, MemoryFault) as e:
+            raise self._error(f"region {rid}: {e}") from None
+        return data
+
+    def parse_region(self, rid, parser):
+        try:
+            return parser(self.region_bytes(rid))
+        except ProtocolError as e:
+            raise self._error(f"region {rid}: {e}") from None
+
+    def load_system_region(self, rid=0):
+        from spinn_emu.protocol.sdram_layout import PACING_FAST, parse_system_region
+        cfg = self.parse_region(rid, lambda raw: parse_system_region(raw, self.name))
+        self.timer_period_us = cfg.timer_period_us
+        self.time_scale_factor = cfg.time_scale_factor
+        self.run_ticks = cfg.run_ticks or None
+        self.fast = cfg.pacing == PACING_FAST
+        return cfg
+
+    def write_provenance(self, rid, words):
+        """Write provenance words into region ``rid`` (as far as it is long)."""
+        desc = self.region_table()[rid]
+        if not desc.used:
+            return
+        n = min(len(words), desc.n_words) if desc.n_words else len(words)
+        self.core.chip.mem.write(desc.pointer, np.asarray(words[:n], "<u4").tobytes())
 
     def initialise(self):
         pass

@@ -1,0 +1,89 @@
+"""The live packet gatherer (FEC ``live_packet_gather.c``).
+
+Multicast packets routed to this core during tick T are packed into EIEIO
+data packets at the end of the tick and sent as SDP (flags 0x07, tag =
+``sdp_tag``, dest port/cpu 0xFF, source port 3) to the Ethernet chip, which
+sends them out through that IP tag; with a stripping tag the host receives
+raw EIEIO (protocols §5.6). sPyNNaker's default is header 0x38nn: KEY_32,
+payload prefix = the timestamp T, then the keys.
+"""
+import numpy as np
+
+from spinn_emu.consts import PORT_ETH
+from spinn_emu.core.tick_kernel import TickKernel
+from spinn_emu.protocol.eieio import (EieioData, EieioType, encode_eieio_data,
+                                      encode_key32_timestamp_packets, max_events)
+from spinn_emu.protocol.live_io import (GATHERER_CONFIG_REGION, GATHERER_PROVENANCE_REGION,
+                                        GATHERER_SYSTEM_REGION, parse_gatherer_config)
+from spinn_emu.protocol.sdp import SdpMessage
+
+LPG_SDP_PORT = 3
+
+
+class LivePacketGatherer(TickKernel):
+    name = "gatherer"
+
+    def initialise(self):
+        self.load_system_region(GATHERER_SYSTEM_REGION)
+        self.cfg = self.parse_region(GATHERER_CONFIG_REGION, parse_gatherer_config)
+        self.keys, self.pls = [], []
+        self.n_events = self.n_packets = self.dropped = 0
+        c = self.cfg
+        self.default = (c.packet_type == EieioType.KEY_32_BIT and c.payload_timestamp
+                        and c.payload_apply_prefix and not c.apply_prefix)
+        self.core.log(f"gatherer: EIEIO type {c.packet_type}, tag {c.sdp_tag}\n")
+
+    def receive(self, t, keys, payloads, has_payload):
+        self.keys.append(keys)
+        self.pls.append(np.where(has_payload != 0, payloads, 0).astype(np.uint32))
+
+    def end_tick(self, t):
+        if not self.keys:
+            return
+        keys = np.concatenate(self.keys)
+        pls = np.concatenate(self.pls)
+        self.keys, self.pls = [], []
+        c = self.cfg
+        if c.received_key_mask:
+            keys = keys & np.uint32(c.received_key_mask)
+        keys = keys >> np.uint32(c.key_right_shift)
+        self.n_events += len(keys)
+        packets = self._pack(t, keys, pls >> np.uint32(c.payload_right_shift))
+        if c.packets_per_tick and len(packets) > c.packets_per_tick:
+            self.dropped += len(packets) - c.packets_per_tick
+            packets = packets[:c.packets_per_tick]
+        chip = self.core.chip
+        dest = c.sdp_dest
+        for data in packets:
+            chip.route_sdp(SdpMessage(0x07, c.sdp_tag, PORT_ETH, (LPG_SDP_PORT << 5) | self.core.p,
+                                      dest >> 8, dest & 0xFF, chip.x, chip.y, data))
+            self.n_packets += 1
+
+    def _pack(self, t, keys, pls):
+        c = self.cfg
+        if self.default:
+            return encode_key32_timestamp_packets(keys, t & 0xFFFFFFFF)
+        typ = EieioType(c.packet_type)
+        with_payload = bool(typ & 1)
+        pp = None
+        if c.payload_apply_prefix:
+            pp = (t if c.payload_timestamp else c.payload_prefix) & (0xFFFFFFFF if typ & 2 else 0xFFFF)
+        prefix = c.key_prefix & 0xFFFF if c.apply_prefix else None
+        n = max_events(typ, c.apply_prefix, c.payload_apply_prefix)
+        kmask = 0xFFFFFFFF if typ & 2 else 0xFFFF
+        out = []
+        for i in range(0, len(keys), n):
+            ks = tuple(int(k) & kmask for k in keys[i:i + n])
+            ps = None
+            if with_payload:
+                ps = tuple((t if c.payload_timestamp and not c.payload_apply_prefix else int(p)) & kmask
+                           for p in pls[i:i + n])
+            out.append(encode_eieio_data(EieioData(typ, ks, ps, prefix=prefix,
+                                                   prefix_upper=bool(c.prefix_type),
+                                                   payload_prefix=pp,
+                                                   timestamp=bool(c.payload_timestamp))))
+        return out
+
+    def pause(self, t):
+        self.write_provenance(GATHERER_PROVENANCE_REGION,
+                              [self.n_events, self.n_packets, self.dropped])
