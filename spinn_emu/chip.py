@@ -82,9 +82,9 @@ class Chip:
         routes = p2p_routes(self.me, C.SPINN3_LINKS, lambda c, l: C.link_dest(c[0], c[1], l))
         self.p2p = build_p2p_table(routes)
         self.mem.map_device(C.RTR_BASE_BUF, self.rtr.regs, self.rtr.on_write)
-        self.mem.map_device(C.RTR_BASE_BUF + 0x4000, self.mc.route)
-        self.mem.map_device(C.RTR_BASE_BUF + 0x8000, self.mc.key)
-        self.mem.map_device(C.RTR_BASE_BUF + 0xC000, self.mc.mask)
+        self.mem.map_device(C.RTR_BASE_BUF + 0x4000, self.mc.route, self.mc.touched)
+        self.mem.map_device(C.RTR_BASE_BUF + 0x8000, self.mc.key, self.mc.touched)
+        self.mem.map_device(C.RTR_BASE_BUF + 0xC000, self.mc.mask, self.mc.touched)
         self.mem.map_device(C.RTR_BASE_BUF + C.RTR_P2P_OFFSET, self.p2p)
 
         self.sys_heap = SarkHeap(self.mem, C.SYS_HEAP_BASE, C.SDRAM_TOP)
@@ -354,4 +354,11 @@ def run_chip(cfg):
     if cfg.ready_fd >= 0:
         os.write(cfg.ready_fd, f"ok {cfg.x} {cfg.y}\n".encode())
         os.close(cfg.ready_fd)
-    chip.run()
+    prof_dir = os.environ.get("SPINN_EMU_PROFILE")     # developer aid: cProfile per chip
+    if prof_dir:
+        import cProfile
+        prof = cProfile.Profile()
+        prof.runcall(chip.run)
+        prof.dump_stats(os.path.join(prof_dir, f"chip_{cfg.x}_{cfg.y}.prof"))
+    else:
+        chip.run()

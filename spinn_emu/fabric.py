@@ -10,6 +10,7 @@ Frame (our fabric's own format, never seen by a host): see :data:`Frame`.
 """
 import os
 import socket
+import struct
 from enum import IntEnum
 
 from construct import GreedyBytes, Int8ul, Int16ul, Struct
@@ -41,6 +42,19 @@ Frame = Struct(
 )
 FRAME_HDR = 8
 MAX_HOPS = 32
+# The same header precompiled for the per-tick path (tested against Frame).
+_FRAME_HDR = struct.Struct("<BBBBBBH")
+assert _FRAME_HDR.size == FRAME_HDR
+
+
+class RawFrame:
+    """A received frame: header fields plus the payload bytes."""
+    __slots__ = ("kind", "link", "src_x", "src_y", "dst_x", "dst_y", "hops", "payload")
+
+    def __init__(self, raw):
+        (self.kind, self.link, self.src_x, self.src_y, self.dst_x, self.dst_y,
+         self.hops) = _FRAME_HDR.unpack_from(raw)
+        self.payload = raw[FRAME_HDR:]
 
 
 def inbox_path(sock_dir, x, y):
@@ -55,6 +69,7 @@ class Fabric:
         self.me = me
         self.links = tuple(sorted(links))
         self.neighbour = {l: link_dest(me[0], me[1], l) for l in self.links}
+        self.paths = {l: inbox_path(sock_dir, *n) for l, n in self.neighbour.items()}
         self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
         path = inbox_path(sock_dir, *me)
         if os.path.exists(path):
@@ -77,10 +92,9 @@ class Fabric:
             return False
         nx, ny = self.neighbour[link]
         src = src or self.me
-        frame = Frame.build(dict(kind=kind, link=(link + 3) % 6, src_x=src[0], src_y=src[1],
-                                 dst_x=dst[0], dst_y=dst[1], hops=hops, payload=payload))
+        frame = _FRAME_HDR.pack(kind, (link + 3) % 6, src[0], src[1], dst[0], dst[1], hops) + payload
         try:
-            self.sock.sendto(frame, inbox_path(self.sock_dir, nx, ny))
+            self.sock.sendto(frame, self.paths[link])
         except (ConnectionRefusedError, FileNotFoundError, BlockingIOError, OSError):
             self.refused += 1
             return False
@@ -88,11 +102,11 @@ class Fabric:
         return True
 
     def recv(self):
-        """-> Container(kind, link, src_x, ..., payload), or None when empty."""
+        """-> :class:`RawFrame` (the fields of :data:`Frame`), or None when empty."""
         try:
             raw = self.sock.recv(1 << 20)
         except BlockingIOError:
             return None
         if len(raw) < FRAME_HDR:
             return None
-        return Frame.parse(raw)
+        return RawFrame(raw)

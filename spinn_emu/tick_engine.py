@@ -28,6 +28,7 @@ run the next tick (round-0 headers carry that flag); a SYNC signal starts the
 next one, the tick count carrying on.
 """
 import logging
+import struct
 import time
 
 import numpy as np
@@ -49,21 +50,38 @@ McBatchHeader = Struct(
     "n" / Int32ul,              # packets in this batch
 )
 MC_HDR = McBatchHeader.sizeof()
+_MC_HDR = struct.Struct("<IHBxII")         # the same header, precompiled for the hot path
+assert _MC_HDR.size == MC_HDR
 STALL_TIMEOUT = 2.0             # a neighbour silent this long in a round is taken as dead
 
 
+class BatchHeader:
+    __slots__ = ("tick", "round", "active", "sent_total", "n")
+
+    def __init__(self, tick, rnd, active, sent_total, n):
+        self.tick, self.round, self.active, self.sent_total, self.n = tick, rnd, active, sent_total, n
+
+
+_EMPTY_U32 = np.zeros(0, np.uint32)
+_EMPTY_U8 = np.zeros(0, np.uint8)
+
+
 def encode_batch(tick, rnd, active, sent_total, keys, payloads, flags):
-    hdr = McBatchHeader.build(dict(tick=tick, round=rnd, active=int(active),
-                                   sent_total=sent_total, n=len(keys)))
+    """An MC batch (header :data:`McBatchHeader`, then keys, payloads, flags)."""
+    hdr = _MC_HDR.pack(tick & 0xFFFFFFFF, rnd, int(active), sent_total, len(keys))
+    if len(keys) == 0:
+        return hdr
     return hdr + keys.astype("<u4").tobytes() + payloads.astype("<u4").tobytes() + \
         flags.astype(np.uint8).tobytes()
 
 
 def decode_batch(raw):
-    h = McBatchHeader.parse(raw[:MC_HDR])
-    n = h.n
+    tick, rnd, active, sent_total, n = _MC_HDR.unpack_from(raw)
     if len(raw) != MC_HDR + 9 * n:
         raise ValueError(f"MC batch of {len(raw)} bytes does not hold {n} packets")
+    h = BatchHeader(tick, rnd, active, sent_total, n)
+    if n == 0:
+        return h, _EMPTY_U32, _EMPTY_U32, _EMPTY_U8
     o = MC_HDR
     keys = np.frombuffer(raw, "<u4", n, o)
     pls = np.frombuffer(raw, "<u4", n, o + 4 * n)
@@ -111,6 +129,13 @@ class TickEngine:
         self._stall = None
         self.overruns = 0
         self.ticks_run = 0
+        self._warm_up()
+
+    def _warm_up(self):
+        """Load the compiled router now, not in the first tick (a real-time run
+        must not start with a half-second overrun)."""
+        z = np.zeros(1, np.uint32)
+        mc_route(z, np.full(1, LOCAL, np.int64), z, z, z, np.zeros(16, np.uint32), z)
 
     @property
     def next_tick(self):
@@ -160,11 +185,16 @@ class TickEngine:
     # --- one tick ----------------------------------------------------------------
     def _router_table(self):
         mc = self.chip.mc
-        ver = (mc.key.tobytes(), mc.mask.tobytes(), mc.route.tobytes())
-        if ver != self._table_version:
-            self._table_version = ver
+        if mc.version != self._table_version:
+            self._table_version = mc.version
             self._table = compact_table(mc.key, mc.mask, mc.route)
         return self._table
+
+    def _dest(self, table, key):
+        d = table.get(key)
+        if d is None:
+            d = table[key] = _Packets()
+        return d
 
     def _route(self, keys, pls, flags, src_link):
         """Route a batch; deliveries to self.inbox, link output to self.out."""
@@ -174,24 +204,23 @@ class TickEngine:
         routes = np.zeros(len(keys), np.uint32)
         src = np.full(len(keys), src_link, np.int64)
         mc_route(keys, src, tk, tm, tr, self.chip.rtr.counters, routes)
+        used = int(np.bitwise_or.reduce(routes))
         for l in range(6):
-            sel = (routes >> np.uint32(l)) & 1
-            if sel.any():
-                idx = np.nonzero(sel)[0]
-                self.out[l].add(keys[idx], pls[idx], flags[idx])
+            if used >> l & 1:
+                idx = np.nonzero((routes >> np.uint32(l)) & 1)[0]
+                self._dest(self.out, l).add(keys[idx], pls[idx], flags[idx])
         for p in range(1, NUM_CPUS):
-            sel = (routes >> np.uint32(6 + p)) & 1
-            if sel.any():
-                idx = np.nonzero(sel)[0]
-                self.inbox[p].add(keys[idx], pls[idx], flags[idx])
+            if used >> (6 + p) & 1:
+                idx = np.nonzero((routes >> np.uint32(6 + p)) & 1)[0]
+                self._dest(self.inbox, p).add(keys[idx], pls[idx], flags[idx])
 
     def begin_tick(self):
         chip = self.chip
         self.in_tick = True
         self.cores = self.running_cores()
         self.started = time.monotonic()
-        self.inbox = {p: _Packets() for p in range(1, NUM_CPUS)}
-        self.out = {l: _Packets() for l in range(6)}
+        self.inbox = {}
+        self.out = {}
         sink = PacketSink()
         t = self.tick
         for c in self.cores:
@@ -214,29 +243,45 @@ class TickEngine:
     def _send_round(self):
         chip = self.chip
         live = self._live_links()
-        sent_total = sum(len(self.out[l]) for l in live)
+        out = self.out
+        sent_total = sum(len(out[l]) for l in live if l in out)
         active = self._active_after() if self.round == 0 else False
         self.my_active = active if self.round == 0 else self.my_active
         self.my_sent = sent_total
+        empty = None
         for l in live:
-            k, p, f = self.out[l].arrays()
-            payload = encode_batch(self.tick, self.round, active, sent_total, k, p, f)
+            if l in out:
+                k, p, f = out[l].arrays()
+                payload = encode_batch(self.tick, self.round, active, sent_total, k, p, f)
+            else:
+                if empty is None:
+                    empty = encode_batch(self.tick, self.round, active, sent_total,
+                                         _EMPTY_U32, _EMPTY_U32, _EMPTY_U8)
+                payload = empty
             if not chip.fabric.send_link(l, FrameKind.MC, payload):
                 self.dead_links.add(l)
-        self.out = {l: _Packets() for l in range(6)}
-        self.chip.cancel(self._stall)
-        self._stall = self.chip.call_later(STALL_TIMEOUT, self._stalled, self.tick, self.round)
+        self.out = {}
+        self.round_started = time.monotonic()
+        if self._stall is None:
+            self._stall = self.chip.call_later(STALL_TIMEOUT / 4, self._watchdog)
         self._try_complete_round()
 
-    def _stalled(self, tick, rnd):
-        if self.in_tick and (self.tick, self.round) == (tick, rnd):
-            got = self.batches.get((tick, rnd), {})
+    def _watchdog(self):
+        """Every STALL_TIMEOUT / 4 while ticking: a link silent for STALL_TIMEOUT
+        in the current round is taken as down (its chip died)."""
+        self._stall = None
+        if not self.in_tick:
+            return
+        if time.monotonic() - self.round_started > STALL_TIMEOUT:
+            got = self.batches.get((self.tick, self.round), {})
             for l in self._live_links():
                 if l not in got:
                     log.info("chip %s: no batch on link %d for tick %d: link taken as down",
-                             self.chip.me, l, tick)
+                             self.chip.me, l, self.tick)
                     self.dead_links.add(l)
             self._try_complete_round()
+        if self.in_tick:
+            self._stall = self.chip.call_later(STALL_TIMEOUT / 4, self._watchdog)
 
     def on_batch(self, link, raw):
         h, keys, pls, flags = decode_batch(raw)
@@ -261,8 +306,6 @@ class TickEngine:
         if any(l not in got for l in live):
             return
         self.batches.pop(key, None)
-        self.chip.cancel(self._stall)
-        self._stall = None
         board_sent = self.my_sent
         seen = set()
         any_active = self.my_active
@@ -287,9 +330,10 @@ class TickEngine:
     def _finish_tick(self):
         t = self.tick
         for c in self.cores:
-            k, p, f = self.inbox[c.p].arrays()
             try:
-                if len(k):
+                box = self.inbox.get(c.p)
+                if box is not None:
+                    k, p, f = box.arrays()
                     c.kernel.receive(t, k, p, f)
                 c.kernel.end_tick(t)
             except Exception as e:

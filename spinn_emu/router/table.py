@@ -33,7 +33,12 @@ class McTable:
         self.route = np.zeros(MC_TABLE_SIZE, np.uint32)
         self.copy = np.zeros(MC_TABLE_SIZE + 1, RTR_ENTRY_DTYPE)
         self.rtr_free = RTR_ALLOC_FIRST     # sv->rtr_free
+        self.version = 0                    # bumped whenever the hardware table changes
         self.init()
+
+    def touched(self, _off=0, _len=0):
+        """Memory write hook of the table RAMs (SCP WRITE straight into them)."""
+        self.version += 1
 
     # --- rtr_mc_init / rtr_mc_clear / rtr_mc_set -------------------------------
     def init(self, start=0):
@@ -47,6 +52,7 @@ class McTable:
         self.rtr_free = RTR_ALLOC_FIRST
 
     def clear(self, start, count):
+        self.version += 1
         end = start + count
         self.key[start:end] = FREE_KEY
         self.mask[start:end] = FREE_MASK
@@ -59,6 +65,7 @@ class McTable:
         """rtr_mc_set: the copy keeps the 24-bit route and, in ``free``,
         ``0x8000 + (virt_cpu << 8) + app_id`` (where spinnman and rig read
         the app_id)."""
+        self.version += 1
         self.key[entry] = key
         self.mask[entry] = mask
         self.route[entry] = route & 0xFFFFFF
