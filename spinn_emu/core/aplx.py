@@ -30,6 +30,8 @@ KERNELS = {
     "idle": "spinn_emu.core.kernels.idle:IdleKernel",
     "injector": "spinn_emu.core.kernels.injector:SpikeInjector",
     "gatherer": "spinn_emu.core.kernels.gatherer:LivePacketGatherer",
+    "lif": "spinn_emu.core.kernels.neuron_core:LifNeuronCore",
+    "izk": "spinn_emu.core.kernels.neuron_core:IzkNeuronCore",
 }
 
 
