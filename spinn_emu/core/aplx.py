@@ -32,6 +32,7 @@ KERNELS = {
     "gatherer": "spinn_emu.core.kernels.gatherer:LivePacketGatherer",
     "lif": "spinn_emu.core.kernels.neuron_core:LifNeuronCore",
     "izk": "spinn_emu.core.kernels.neuron_core:IzkNeuronCore",
+    "poisson": "spinn_emu.core.kernels.poisson_core:PoissonSourceCore",
 }
 
 
