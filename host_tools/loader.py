@@ -18,3 +18,87 @@ def load_regions(conn, x, y, p, app_id, regions):
         conn.write(x, y, addr, data)
     conn.write(x, y, VCPU_BASE + VCPU_SIZE * p + USER0, base.to_bytes(4, "little"))
     return lay
+
+
+# --- region sets of the computing kernels (layouts: docs/regions.md) ------------
+
+def population_regions(model, neurons, *, base_key, sources=(), shifts=(5, 5),
+                       record=("spikes",), run_ticks=0, pacing=None, timer_period_us=1000,
+                       time_scale_factor=1, max_delay_slots=16, record_space=1 << 20,
+                       n_colour_bits=4):
+    """Regions of a lif / izk core: ``neurons`` are PyNN parameter dicts,
+    ``sources`` the :class:`SynapticSource` entries of its master population
+    table, ``record`` a subset of v, gsyn_exc, gsyn_inh, (u), spikes."""
+    from spinn_emu.protocol import sdram_layout as L
+    R = L.PopulationRegion
+    n = len(neurons)
+    pt, mat = L.build_synaptic_data(list(sources), max_delay_slots=max_delay_slots)
+    build = L.build_lif_params if model == "lif" else L.build_izk_params
+    rates = {v: 1 for v in record}
+    n_vars = len(L.LIF_RECORDABLES if model == "lif" else L.IZK_RECORDABLES)
+    regions = {
+        R.SYSTEM: L.build_system_region(model, timer_period_us, time_scale_factor, run_ticks,
+                                        L.PACING_REAL_TIME if pacing is None else pacing),
+        R.CORE_PARAMS: L.build_core_params(n, shifts, L.neuron_keys(base_key, n, n_colour_bits),
+                                           n_colour_bits),
+        R.NEURON_PARAMS: build(neurons),
+        R.CURRENT_SOURCE_PARAMS: L.build_current_source_params(),
+        R.SYNAPSE_PARAMS: L.build_synapse_params(shifts, max_delay_slots),
+        R.NEURON_RECORDING: L.build_neuron_recording(n, rates, model=model),
+        R.PROVENANCE_DATA: L.NEURON_PROVENANCE_SIZE,
+        R.RECORDING: L.build_recording_header([record_space] * (n_vars + 2)),
+    }
+    if sources:
+        regions[R.POPULATION_TABLE] = pt
+        regions[R.SYNAPTIC_MATRIX] = mat
+    return regions
+
+
+def poisson_regions(rates_hz, *, base_key, seed, run_ticks=0, pacing=None,
+                    timer_period_us=1000, record_space=1 << 20, n_colour_bits=4):
+    """Regions of a poisson core: one constant rate per source, from tick 0."""
+    from spinn_emu.protocol import sdram_layout as L
+    R = L.PoissonRegion
+    n = len(rates_hz)
+    sources = [[(float(r), 0.0, None)] for r in rates_hz]
+    return {
+        R.SYSTEM: L.build_system_region("poisson", timer_period_us, 1, run_ticks,
+                                        L.PACING_REAL_TIME if pacing is None else pacing),
+        R.POISSON_PARAMS: L.build_poisson_params(
+            n, L.mars_kiss_seed(seed), keys=L.neuron_keys(base_key, n, n_colour_bits),
+            max_spikes_per_tick=L.poisson_max_spikes_per_tick(max(rates_hz, default=0)),
+            n_colour_bits=n_colour_bits),
+        R.RATES: 4 * (2 + 6) * n,
+        R.EXPANDER: L.build_poisson_expander(sources),
+        R.SPIKE_HISTORY: L.build_recording_header([record_space]),
+        R.PROVENANCE: L.POISSON_PROVENANCE_SIZE,
+        R.SDRAM_EDGE_PARAMS: L.build_poisson_sdram_edge(),
+    }
+
+
+def read_channel(conn, x, y, layout, header_region, channel):
+    """The bytes recorded so far in one recording channel (SCP READ)."""
+    from spinn_emu.protocol import sdram_layout as L
+    hdr = layout.addresses[header_region]
+    n = conn.read_word(x, y, hdr)
+    chans = L.parse_recording_header(conn.read(x, y, hdr, 4 + 12 * n))
+    ch = chans[channel]
+    return conn.read(x, y, ch.data, ch.size) if ch.size else b""
+
+
+def read_spikes(conn, x, y, layout, model, n_neurons):
+    """[(tick, neuron ids)] from a lif / izk core's spike channel."""
+    from spinn_emu.protocol import sdram_layout as L
+    nv = len(L.LIF_RECORDABLES if model == "lif" else L.IZK_RECORDABLES)
+    raw = read_channel(conn, x, y, layout, L.PopulationRegion.RECORDING, nv)
+    return [(t, ids.tolist()) for t, ids in L.parse_spike_records(raw, n_neurons)]
+
+
+def read_provenance(conn, x, y, layout, kind="neuron"):
+    from spinn_emu.protocol import sdram_layout as L
+    if kind == "neuron":
+        addr = layout.addresses[L.PopulationRegion.PROVENANCE_DATA]
+        return L.parse_provenance(conn.read(x, y, addr, L.NEURON_PROVENANCE_SIZE))
+    addr = layout.addresses[L.PoissonRegion.PROVENANCE]
+    return L.parse_provenance(conn.read(x, y, addr, L.POISSON_PROVENANCE_SIZE),
+                              L.POISSON_PROVENANCE_FIELDS)

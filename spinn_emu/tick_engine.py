@@ -2,6 +2,10 @@
 
 Per tick T, on every chip (chip-and-kernels §3.4, §6):
 
+Each core sees its own time, counted from 0 at its application's first tick
+(``tick - core.time_base``), as a chip's cores do; the engine's tick is the
+board's.
+
 1. each running tick kernel's timer callback, in core order; the packets
    its core sends are routed by this chip's router;
 2. exchange rounds over the links: in round r each chip sends every
@@ -225,7 +229,7 @@ class TickEngine:
         t = self.tick
         for c in self.cores:
             try:
-                c.kernel.tick(t, sink)
+                c.kernel.tick(t - c.time_base, sink)
             except Exception as e:                         # never lose the chip
                 c.kernel_failed(f"tick {t}: {e!r}")
         keys, pls, flags = sink.arrays()
@@ -330,12 +334,13 @@ class TickEngine:
     def _finish_tick(self):
         t = self.tick
         for c in self.cores:
+            local = t - c.time_base                 # each core counts its own time from 0
             try:
                 box = self.inbox.get(c.p)
                 if box is not None:
                     k, p, f = box.arrays()
-                    c.kernel.receive(t, k, p, f)
-                c.kernel.end_tick(t)
+                    c.kernel.receive(local, k, p, f)
+                c.kernel.end_tick(local)
             except Exception as e:
                 c.kernel_failed(f"tick {t}: {e!r}")
         period = self._pacing(self.cores)
@@ -348,7 +353,7 @@ class TickEngine:
         for c in self.cores:
             c.ticks_run += 1
             if c.end_tick is not None and t + 1 >= c.end_tick:
-                c.run_finished(t)
+                c.run_finished(t - c.time_base)
         self.ticks_run += 1
         self.tick = t + 1
         self.in_tick = False

@@ -42,6 +42,7 @@ class AppCore:
         self.next_sync = S.CPU_STATE_SYNC0
         self.overruns = 0
         self.ticks_run = 0
+        self.time_base = None           # board tick of this core's local tick 0
         chip.mem.write(self.vcpu + 45, bytes([p]))           # phys_cpu
         self.write_vcpu(VCPU_OFF_SW_VER, C.SLLT_VER_NUM)
         chip.set_cpu_state(p, S.CPU_STATE_IDLE)
@@ -111,6 +112,7 @@ class AppCore:
             self._rte(f"{self.kernel.name}: configuration rejected: {e!r}")
             return
         self.overruns = self.ticks_run = 0
+        self.time_base = None
         self.next_sync = S.CPU_STATE_SYNC1
         self.state = S.CPU_STATE_SYNC0
 
@@ -122,6 +124,8 @@ class AppCore:
         """SYNC0/SYNC1 released the core: it runs from the engine's next tick."""
         self.state = S.CPU_STATE_RUN
         if self.lockstep:
+            if self.time_base is None:          # the app's time starts at 0 (FEC simulation.c)
+                self.time_base = self.chip.engine.next_tick
             ticks = self.pending_run_ticks
             if ticks is None:
                 ticks = self.kernel.run_ticks
