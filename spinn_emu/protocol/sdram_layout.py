@@ -23,7 +23,6 @@ from __future__ import annotations
 import hashlib
 import math
 from dataclasses import dataclass, field
-from decimal import Decimal
 from enum import IntEnum
 from typing import Iterable, Mapping, Sequence
 
@@ -31,6 +30,7 @@ import numpy as np
 from construct import Array, BitsInteger, BitStruct, ByteSwapped, Const, Int32ul, Struct
 
 from spinn_emu.protocol.errors import ProtocolError
+from spinn_emu.protocol.fixed_encoding import s1615, u032, u1616, u3232
 
 # ---------------------------------------------------------------------------
 # Region ids
@@ -227,41 +227,17 @@ def layout_regions(base: int, regions: Mapping[int, object], align: int = 16) ->
 
 
 # ---------------------------------------------------------------------------
-# Fixed-point host encoders (the same rules as kernels/fixed.py, without numba)
+# Fixed-point host encoders (spinn_emu.protocol.fixed_encoding, shared with kernels/fixed.py)
 # ---------------------------------------------------------------------------
 
-def _decimal_round(value, scale: int) -> int:
-    return int(round(Decimal(str(value)) * scale))     # half-even, as FEC DataType
+encode_u032 = u032      #: float -> U032 word, half-even on the decimal string, range-checked
+encode_u1616 = u1616    #: float -> U1616 word, half-even on the decimal string, range-checked
+encode_u3232 = u3232    #: float -> U3232 (64-bit), ``numpy.round(v * 2**32)`` as the 7.4.1 host
 
 
 def encode_s1615(value) -> int:
     """float -> S1615 word (0..2**32-1), half-even on the decimal string, range-checked."""
-    v = _decimal_round(value, 1 << 15)
-    if not -(1 << 31) <= v <= (1 << 31) - 1:
-        raise ProtocolError(f"{value!r} is outside the S1615 range")
-    return v & 0xFFFFFFFF
-
-
-def encode_u032(value) -> int:
-    v = _decimal_round(value, 1 << 32)
-    if not 0 <= v <= 0xFFFFFFFF:
-        raise ProtocolError(f"{value!r} is outside the U032 range")
-    return v
-
-
-def encode_u1616(value) -> int:
-    v = _decimal_round(value, 1 << 16)
-    if not 0 <= v <= 0xFFFFFFFF:
-        raise ProtocolError(f"{value!r} is outside the U1616 range")
-    return v
-
-
-def encode_u3232(value) -> int:
-    """float -> U3232 (64-bit), ``numpy.round(v * 2**32)`` as the 7.4.1 host does."""
-    v = int(np.round(np.float64(value) * 2.0 ** 32))
-    if not 0 <= v <= 0xFFFFFFFFFFFFFFFF:
-        raise ProtocolError(f"{value!r} is outside the U3232 range")
-    return v
+    return s1615(value) & 0xFFFFFFFF
 
 
 # ---------------------------------------------------------------------------
@@ -1165,13 +1141,18 @@ PoissonGlobalsStruct = Struct(
     # then keys[n_spike_sources]
 )
 
+#: sPyNNaker-py utility_calls constants for the seed
 _MARS_C_MAX = 698769068
 _ARBITRARY_Y = 13031301
 
 
-def mars_kiss_seed(numpy_seed) -> list:
+def mars_kiss_seed(numpy_seed) -> list[int]:
     """sPyNNaker-py ``create_mars_kiss_seeds(numpy.random.RandomState(numpy_seed))``
-    -> [x, y, z, c]."""
+    -> [x, y, z, c] (also ``spinn_emu.core.kernels.poisson.create_mars_kiss_seed``).
+
+    Host side: four ``randint(-2**31, 2**31 - 1) + 2**31`` words (x, y, z, c);
+    y = 0 becomes 13031301; c becomes ``c % 698769068 + 1``.
+    """
     rng = np.random.RandomState(numpy_seed)
     seed = [int(rng.randint(-0x80000000, 0x7FFFFFFF)) + 0x80000000 for _ in range(4)]
     if seed[1] == 0:

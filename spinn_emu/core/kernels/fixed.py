@@ -22,15 +22,19 @@ float64), so every value is first widened explicitly to ``np.int64`` or
 with ``np.int32(...)``/``np.uint32(...)`` (which truncate, i.e. wrap).  All
 constants in unsigned 64-bit code are ``np.uint64`` literals.
 
-The host-side encoders at the bottom (``s1615``, ``u032``, ``u1616``,
-``u3232``) are plain Python: they model what the sPyNNaker/FEC host writes.
+The host-side encoders (``s1615``, ``u032``, ``u1616``, ``u3232``, ``to_signed32``,
+``from_s1615``) are plain Python and live in :mod:`spinn_emu.protocol.fixed_encoding`;
+they are re-exported here under the same names.
 """
 from __future__ import annotations
 
-from decimal import Decimal
-
 import numpy as np
 from numba import njit
+
+# host-side encoders: one pure-Python implementation in the protocol package, re-exported
+from spinn_emu.protocol.fixed_encoding import (
+    from_s1615, s1615, to_signed32, u032, u1616, u3232,
+)
 
 __all__ = [
     "add_k", "sub_k", "neg_k", "mul_k", "mul_k_int", "half_k",
@@ -505,54 +509,3 @@ def norminv_urt(u):
     s = np.int64(np.int32(np.uint32(u)))
     return norminv_rbits(s >> 16)
 
-
-# ---------------------------------------------------------------------------
-# Host-side encoders (what sPyNNaker / FEC DataType write), plain Python
-# ---------------------------------------------------------------------------
-
-def _decimal_round(value, scale: int) -> int:
-    # Python's round() on a Decimal rounds half to even, as FEC's DataType does
-    return int(round(Decimal(str(value)) * scale))
-
-
-def s1615(value) -> int:
-    """float -> S1615 word value (signed int), half-even on the decimal string."""
-    v = _decimal_round(value, 1 << 15)
-    if not -(1 << 31) <= v <= (1 << 31) - 1:
-        raise ValueError(f"{value!r} out of S1615 range")
-    return v
-
-
-def u032(value) -> int:
-    """float -> U032 word (e.g. 0.001 -> 4294967)."""
-    v = _decimal_round(value, 1 << 32)
-    if not 0 <= v <= 0xFFFFFFFF:
-        raise ValueError(f"{value!r} out of U032 range")
-    return v
-
-
-def u1616(value) -> int:
-    """float -> U1616 word."""
-    v = _decimal_round(value, 1 << 16)
-    if not 0 <= v <= 0xFFFFFFFF:
-        raise ValueError(f"{value!r} out of U1616 range")
-    return v
-
-
-def u3232(value) -> int:
-    """float -> U3232 (64-bit) value, ``numpy.round(v * 2**32)`` as the host does."""
-    v = int(np.round(np.float64(value) * 2.0 ** 32))
-    if not 0 <= v <= 0xFFFFFFFFFFFFFFFF:
-        raise ValueError(f"{value!r} out of U3232 range")
-    return v
-
-
-def to_signed32(word: int) -> int:
-    """Reinterpret a 32-bit word (0..2**32-1) as a signed int32 value."""
-    word &= 0xFFFFFFFF
-    return word - (1 << 32) if word & 0x80000000 else word
-
-
-def from_s1615(bits: int) -> float:
-    """Raw s16.15 bits -> float (for display only)."""
-    return to_signed32(bits) / 32768.0

@@ -33,6 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from spinn_emu.protocol.sdram_layout import mars_kiss_seed as create_mars_kiss_seed  # noqa: F401
+
 from .fixed import (
     expk, k_to_uint, mul_k, mul_k_int, neg_k, norminv_urt, roundk, smul_ulr, sqrtk,
 )
@@ -71,10 +73,6 @@ G_N = 11
 #: number of words of ``global_parameters`` (10 + the 4-word seed)
 N_GLOBAL_WORDS = 14
 
-#: sPyNNaker-py utility_calls constants for the seed
-_MARS_C_MAX = 698769068
-_ARBITRARY_Y = 13031301
-
 _M32 = np.uint64(0xFFFFFFFF)
 
 
@@ -105,20 +103,6 @@ def kiss64_fill(seed, out):
     """Fill ``out`` (uint32) with successive draws."""
     for k in range(out.shape[0]):
         out[k] = kiss64_next(seed)
-
-
-def create_mars_kiss_seed(numpy_seed) -> list[int]:
-    """sPyNNaker-py ``create_mars_kiss_seeds(numpy.random.RandomState(numpy_seed))``.
-
-    Host side: four ``randint(-2**31, 2**31 - 1) + 2**31`` words (x, y, z, c);
-    y = 0 becomes 13031301; c becomes ``c % 698769068 + 1``.
-    """
-    rng = np.random.RandomState(numpy_seed)
-    seed = [int(rng.randint(-0x80000000, 0x7FFFFFFF)) + 0x80000000 for _ in range(4)]
-    if seed[1] == 0:
-        seed[1] = _ARBITRARY_Y
-    seed[3] = seed[3] % _MARS_C_MAX + 1
-    return seed
 
 
 # ---------------------------------------------------------------------------
