@@ -11,13 +11,14 @@ import logging
 from spinn_emu import consts as C
 from spinn_emu.core.aplx import IMAGE_SIZE, ImageError, kernel_class, parse_image
 from spinn_emu.memory import MemoryFault
+from spinn_emu.protocol.sdram_layout import RUNNING_COMMAND_SDP_PORT
 from spinn_emu.protocol.structs import (VCPU_OFF_APP_NAME, VCPU_OFF_IOBUF, VCPU_OFF_RT_CODE,
                                         VCPU_OFF_SW_VER)
 
 S = C.CpuState
 RTE_SWERR = 13
-# FEC simulation control (SDP port 3; simulation.h)
-SIMULATION_CONTROL_PORT = 3
+# FEC simulation control (SDP port 3; simulation.h): the port the SYSTEM region names
+SIMULATION_CONTROL_PORT = RUNNING_COMMAND_SDP_PORT
 CMD_STOP = 6
 CMD_RUNTIME = 7
 CMD_PROVENANCE_EXIT = 8

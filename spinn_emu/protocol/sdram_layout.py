@@ -246,13 +246,15 @@ def encode_s1615(value) -> int:
 
 PACING_REAL_TIME = 0
 PACING_FAST = 1
-RUNNING_COMMAND_SDP_PORT = 1     #: spinnman ``SDP_PORTS.RUNNING_COMMAND_SDP_PORT``
+#: spinnman ``SDP_PORTS.RUNNING_COMMAND_SDP_PORT`` (3; INPUT_BUFFERING is 1, OUTPUT_BUFFERING
+#: 2): FEC's simulation control port, also what the app core listens on
+RUNNING_COMMAND_SDP_PORT = 3
 
 SystemStruct = Struct(
     # -- FEC simulation_utilities.get_simulation_header_array (3 words) --
     "application_magic_number" / Int32ul,   # 0 first 32 bits of md5(binary name)
     "timer_period_us" / Int32ul,            # 4 hardware timer period = dt_us * time_scale_factor
-    "control_sdp_port" / Int32ul,           # 8 RUNNING_COMMAND_SDP_PORT (1)
+    "control_sdp_port" / Int32ul,           # 8 RUNNING_COMMAND_SDP_PORT (3)
     # -- ours (FEC's C struct has an unused 4th word here; the 7.4.1 host writes 3) --
     "time_scale_factor" / Int32ul,          # 12 >= 1; dt_us = timer_period_us / tsf
     "run_ticks" / Int32ul,                  # 16 0 = run until stopped

@@ -99,8 +99,9 @@ def test_system_region_golden_and_round_trip():
     raw = L.build_system_region("lif", timer_period_us=2000, time_scale_factor=2,
                                 run_ticks=500, pacing=L.PACING_FAST)
     magic = int(hashlib.md5(b"lif").hexdigest()[:8], 16)
-    assert raw == words(magic, 2000, 1, 2, 500, 1)
+    assert raw == words(magic, 2000, 3, 2, 500, 1)   # control port 3 = RUNNING_COMMAND_SDP_PORT
     s = L.parse_system_region(raw, "lif")
+    assert s.control_sdp_port == L.RUNNING_COMMAND_SDP_PORT == 3
     assert (s.timer_period_us, s.time_scale_factor, s.run_ticks, s.pacing, s.dt_us) == (
         2000, 2, 500, 1, 1000.0)
     with pytest.raises(ProtocolError, match="not 'izk'"):
