@@ -37,13 +37,13 @@ import numpy as np
 from numba import njit
 
 from spinn_emu.core.app_core import KernelError
-from spinn_emu.core.tick_kernel import TickKernel
 from spinn_emu.memory import MemoryFault
 from spinn_emu.protocol import sdram_layout as L
 from spinn_emu.protocol.errors import ProtocolError
 
 from . import izk as _izk
 from . import lif as _lif
+from .recording import RecordingKernel
 
 R = L.PopulationRegion
 
@@ -438,7 +438,7 @@ def circular_buffer_capacity(size: int) -> int:
 _REGION_NAMES = {int(r): r.name.lower().replace("_", " ") for r in R}
 
 
-class NeuronCore(TickKernel):
+class NeuronCore(RecordingKernel):
     """Common part of the IF_curr_exp / IZK_curr_exp cores (see the module docstring)."""
 
     name = "?"
@@ -446,15 +446,13 @@ class NeuronCore(TickKernel):
     recordables = L.LIF_RECORDABLES
     rec_rows = ()
     max_neurons = L.MAX_NEURONS_PER_CORE
+    provenance_region = R.PROVENANCE_DATA
+    provenance_fields = L.NEURON_PROVENANCE_FIELDS
 
     def __init__(self, core):
         super().__init__(core)
-        self.ticks_run = 0
-        self.last_tick = 0
         self.k = np.zeros(N_K, dtype=np.int64)
         self.k[K_LAST_ROW] = -1
-        self._pending = 0
-        self._initialised = False
 
     # --- model hooks -----------------------------------------------------------
     def _model_initialise(self, words, n):
@@ -663,8 +661,7 @@ class NeuronCore(TickKernel):
             t, self.rec, self.spiked, self.var_src, self.var_rate, self.var_count,
             self.var_inc, self.var_nrec, self.var_idx, self.var_buf, self.bf_rate,
             self.bf_count, self.bf_inc, self.bf_nrec, self.bf_idx, self.bf_buf, self.bf_nwords)
-        self.ticks_run += 1
-        self.last_tick = t
+        self.tick_done(t)
 
     def receive(self, t, keys, payloads, has_payload):
         keys = np.asarray(keys, dtype=np.uint32)
@@ -675,9 +672,6 @@ class NeuronCore(TickKernel):
                  self.pt_start, self.pt_count, self.pt_ncb, self.pt_core_mask, self.pt_shift,
                  self.pt_nn, self.al_valid, self.al_base, self.al_nrows, self.row_off,
                  self.row_words, self.ring, self.cf, self.k)
-
-    def end_tick(self, t):
-        self._commit()
 
     def _commit(self):
         p = self._pending
@@ -692,27 +686,14 @@ class NeuronCore(TickKernel):
         if p & (1 << nv):
             self.recording.record(nv, self.bf_buf[:self.bf_rec_words].astype("<u4").tobytes())
 
-    def pause(self, t):
-        if self._initialised:
-            self._commit()
-            self._store_provenance()
-
-    def stop(self):
-        if self._initialised:
-            self._commit()
-            self._store_provenance()
-            self.core.log(f"{self.name}: stopped after {self.ticks_run} ticks, "
-                          f"{int(self.k[K_SENT])} spikes sent, "
-                          f"{int(self.k[K_SPIKES_RX])} received\n")
-            self._initialised = False
+    def _stop_counts(self):
+        return f"{int(self.k[K_SENT])} spikes sent, {int(self.k[K_SPIKES_RX])} received"
 
     # --- provenance ----------------------------------------------------------------
     def provenance(self) -> dict:
         k = self.k
-        overruns = int(getattr(self.core, "overruns", 0))
         return dict(
-            timer_tic_has_overrun=overruns,
-            max_num_timer_tic_overrun=int(getattr(self.core, "max_overrun", min(overruns, 1))),
+            **self.timer_provenance(),
             current_timer_tick=self.last_tick, earliest_send=0, latest_send=0xFFFFFFFF,
             n_pre_synaptic_events=k[K_PRE_SYN], n_saturations=k[K_SAT],
             n_ghost_searches=k[K_GHOST], n_invalid_pop_table_hits=k[K_INVALID],
@@ -724,11 +705,6 @@ class NeuronCore(TickKernel):
             ticks_run=self.ticks_run, packets_received=k[K_PACKETS],
             spikes_received=k[K_SPIKES_RX], spikes_late=k[K_LATE_TOTAL],
             rows_out_of_range=k[K_OOR], spikes_sent=k[K_SENT])
-
-    def _store_provenance(self):
-        p = self.provenance()
-        self.write_provenance(R.PROVENANCE_DATA,
-                              [int(p.get(f, 0)) for f in L.NEURON_PROVENANCE_FIELDS])
 
 
 class LifNeuronCore(NeuronCore):

@@ -27,11 +27,11 @@ import numpy as np
 from numba import njit
 
 from spinn_emu.core.app_core import KernelError
-from spinn_emu.core.tick_kernel import TickKernel
 from spinn_emu.protocol import sdram_layout as L
 
 from . import poisson as _p
 from .neuron_core import RecordingChannels, RegionReader, circular_buffer_capacity
+from .recording import RecordingKernel
 
 R = L.PoissonRegion
 _REGION_NAMES = {int(r): r.name.lower().replace("_", " ") for r in R}
@@ -73,23 +73,21 @@ def _poisson_packets(counts, keys, colour, out_keys, out_payloads):
     return m
 
 
-class PoissonSourceCore(TickKernel):
+class PoissonSourceCore(RecordingKernel):
     """SpikeSourcePoisson core, kernel name ``poisson``."""
 
     name = "poisson"
+    provenance_region = R.PROVENANCE
+    provenance_fields = L.POISSON_PROVENANCE_FIELDS
 
     def __init__(self, core):
         super().__init__(core)
-        self.ticks_run = 0
-        self.last_tick = 0
         self.spikes_generated = 0
         self.packets_sent = 0
         self.rate_changes_applied = 0
         self.rate_changes_dropped = 0
         self._queue_ids = []
         self._queue_payloads = []
-        self._pending = 0
-        self._initialised = False
 
     def initialise(self):
         core = self.core
@@ -163,8 +161,7 @@ class PoissonSourceCore(TickKernel):
                 if need > self.rec_buf.size:       # expand_spike_recording_buffer
                     self.rec_buf = np.zeros(need, dtype=np.uint32)
                 self._pending = _poisson_record(t, self.counts, self.n_words, self.rec_buf)
-        self.ticks_run += 1
-        self.last_tick = t
+        self.tick_done(t)
 
     def receive(self, t, keys, payloads, has_payload):
         """``multicast_packet_callback`` (MC-with-payload only): queue rate changes."""
@@ -182,38 +179,18 @@ class PoissonSourceCore(TickKernel):
             else:
                 self.rate_changes_dropped += 1
 
-    def end_tick(self, t):
-        self._commit()
-
     def _commit(self):
         if self._pending:
             self.recording.record(0, self.rec_buf[:self._pending].astype("<u4").tobytes())
             self._pending = 0
 
-    def pause(self, t):
-        if self._initialised:
-            self._commit()
-            self._store_provenance()
-
-    def stop(self):
-        if self._initialised:
-            self._commit()
-            self._store_provenance()
-            self.core.log(f"poisson: stopped after {self.ticks_run} ticks, "
-                          f"{self.spikes_generated} spikes in {self.packets_sent} packets\n")
-            self._initialised = False
+    def _stop_counts(self):
+        return f"{self.spikes_generated} spikes in {self.packets_sent} packets"
 
     def provenance(self) -> dict:
-        overruns = int(getattr(self.core, "overruns", 0))
         return dict(
-            timer_tic_has_overrun=overruns,
-            max_num_timer_tic_overrun=int(getattr(self.core, "max_overrun", min(overruns, 1))),
+            **self.timer_provenance(),
             times_tdma_fell_behind=0, ticks_run=self.ticks_run,
             spikes_generated=self.spikes_generated, packets_sent=self.packets_sent,
             rate_changes_applied=self.rate_changes_applied,
             rate_changes_dropped=self.rate_changes_dropped)
-
-    def _store_provenance(self):
-        p = self.provenance()
-        self.write_provenance(R.PROVENANCE,
-                              [int(p.get(f, 0)) for f in L.POISSON_PROVENANCE_FIELDS])
