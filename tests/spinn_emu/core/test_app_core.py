@@ -5,7 +5,6 @@ import struct
 
 import pytest
 
-from spinn_emu.chip import Chip, ChipConfig
 from spinn_emu.core.aplx import build_image
 from spinn_emu.core.scamp.dispatch import scp_dispatch
 from spinn_emu.protocol.sdp import SdpMessage
@@ -85,13 +84,6 @@ def iobuf_text(chip, p):
     assert nxt == 0
     assert 0 < used <= chip.mem.read_word(0xF5007F00 + 0x50)     # sv->iobuf_size
     return chip.mem.read(ptr + 16, used).decode()
-
-
-@pytest.fixture
-def chip(tmp_path):
-    c = Chip(ChipConfig(1, 1, str(tmp_path), booted=True))
-    yield c
-    c.close()
 
 
 @pytest.fixture

@@ -2,13 +2,13 @@
 
 Requests are built and replies decoded here with ``struct`` straight from
 protocols §2-§3 (not with the emulator's own codecs), so the handlers'
-whole decode -> handle -> encode path is under test.
+whole decode -> handle -> encode path is under test. The ``chip`` fixture is in
+``tests/spinn_emu/core/conftest.py``.
 """
 import struct
 
 import pytest
 
-from spinn_emu.chip import Chip, ChipConfig
 from spinn_emu.core.scamp.dispatch import scp_dispatch
 from spinn_emu.core.scamp.route_msg import proc_route_msg
 from spinn_emu.protocol.sdp import SdpMessage
@@ -77,13 +77,6 @@ def check_reply_header(chip, req, rep):
     assert rep.srce_port_cpu == req.dest_port_cpu
     assert (rep.dest_x, rep.dest_y) == (req.srce_x, req.srce_y)
     assert (rep.srce_x, rep.srce_y) == (chip.x, chip.y)      # real coordinates
-
-
-@pytest.fixture
-def chip(tmp_path):
-    c = Chip(ChipConfig(1, 1, str(tmp_path), booted=True))
-    yield c
-    c.close()
 
 
 @pytest.fixture
