@@ -11,7 +11,9 @@ DSG_TAG_BASE = 200          # FEC: the region table is allocated with tag 200 + 
 
 def load_regions(conn, x, y, p, app_id, regions):
     """``regions``: {region id: bytes | reserved size}. Returns the RegionLayout."""
-    size = layout_regions(0, regions).total_size
+    # regions are 16-byte aligned in absolute terms and SARK's pointers are only
+    # 8-byte aligned, so allow for the padding shifting by up to 15 bytes
+    size = layout_regions(0, regions).total_size + 16
     base = sdram_alloc(conn, x, y, size, app_id, tag=DSG_TAG_BASE + p)
     lay = layout_regions(base, regions)
     for addr, data in lay.writes:

@@ -205,6 +205,11 @@ class Chip:
             self.call_later(period, again)
         self.call_later(period, again)
 
+    def run_due(self):
+        """Run the timers that are due now (what one turn of the loop does;
+        unit tests drive a Chip with it)."""
+        self._run_timers()
+
     def _run_timers(self):
         now = time.monotonic()
         while self._timers and self._timers[0][0] <= now:
@@ -344,7 +349,8 @@ def run_chip(cfg):
         else:
             raise SystemExit(0)
     signal.signal(signal.SIGTERM, stop)
-    logging.basicConfig(level=logging.INFO, format="spinn_emu: %(message)s")
+    logging.basicConfig(level=logging.DEBUG if os.environ.get("SPINN_EMU_DEBUG") else logging.INFO,
+                        format="spinn_emu: %(message)s")
     try:
         chip = Chip(cfg)
     except OSError as e:

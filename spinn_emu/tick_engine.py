@@ -133,7 +133,23 @@ class TickEngine:
         self._stall = None
         self.overruns = 0
         self.ticks_run = 0
+        self.busy = {"tick": 0.0, "route": 0.0, "finish": 0.0}   # s of CPU per phase
+        self.session_start = None
         self._warm_up()
+
+    def _report(self):
+        """Log the session's timing (debug level): ticks, wall time, CPU per phase."""
+        if self.session_start is None:
+            return
+        t0, n0 = self.session_start
+        n, wall = self.ticks_run - n0, time.monotonic() - t0
+        self.session_start = None
+        if n:
+            per = {k: f"{1e6 * v / n:.0f}" for k, v in self.busy.items()}
+            log.debug("chip %s: %d ticks in %.2f s (%.0f us/tick); us/tick tick %s route %s "
+                      "finish %s; %d overruns", self.chip.me, n, wall, 1e6 * wall / n,
+                      per["tick"], per["route"], per["finish"], self.overruns)
+        self.busy = dict.fromkeys(self.busy, 0.0)
 
     def _warm_up(self):
         """Load the compiled router now, not in the first tick (a real-time run
@@ -220,6 +236,9 @@ class TickEngine:
 
     def begin_tick(self):
         chip = self.chip
+        if self.session_start is None:
+            self.session_start = (time.monotonic(), self.ticks_run)
+        t_begin = time.perf_counter()
         self.in_tick = True
         self.cores = self.running_cores()
         self.started = time.monotonic()
@@ -233,9 +252,12 @@ class TickEngine:
             except Exception as e:                         # never lose the chip
                 c.kernel_failed(f"tick {t}: {e!r}")
         keys, pls, flags = sink.arrays()
+        t_routed = time.perf_counter()
+        self.busy["tick"] += t_routed - t_begin
         self._route(keys, pls, flags, LOCAL)
         self.round = 0
         self._send_round()
+        self.busy["route"] += time.perf_counter() - t_routed
 
     def _active_after(self):
         t = self.tick
@@ -310,6 +332,7 @@ class TickEngine:
         if any(l not in got for l in live):
             return
         self.batches.pop(key, None)
+        t_round = time.perf_counter()
         board_sent = self.my_sent
         seen = set()
         any_active = self.my_active
@@ -325,6 +348,7 @@ class TickEngine:
                         np.ascontiguousarray(flags), l)
         if self.round == 0:
             self.board_active = any_active
+        self.busy["route"] += time.perf_counter() - t_round
         if board_sent == 0:
             self._finish_tick()
         else:
@@ -332,6 +356,7 @@ class TickEngine:
             self._send_round()
 
     def _finish_tick(self):
+        t_fin = time.perf_counter()
         t = self.tick
         for c in self.cores:
             local = t - c.time_base                 # each core counts its own time from 0
@@ -358,8 +383,10 @@ class TickEngine:
         self.tick = t + 1
         self.in_tick = False
         self.batches = {k: v for k, v in self.batches.items() if k[0] >= self.tick}
+        self.busy["finish"] += time.perf_counter() - t_fin
         if not self.board_active:
             self.in_session = False
+            self._report()
             return
         pending = self.batches.get((self.tick, 0))
         if self.running_cores():

@@ -104,6 +104,14 @@ class AppCore:
             self._start_kernel()
 
     def _start_kernel(self):
+        """The application's start-up (c_main) runs after SC&MP has answered
+        the command that started it: the core shows INIT meanwhile."""
+        self.state = S.CPU_STATE_INIT
+        self.chip.call_later(0.0, self._initialise, self.kernel)
+
+    def _initialise(self, kernel):
+        if kernel is not self.kernel or self.state != S.CPU_STATE_INIT:
+            return                                          # stopped or reloaded meanwhile
         try:
             self.kernel.initialise()
         except KernelError as e:

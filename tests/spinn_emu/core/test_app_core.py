@@ -31,6 +31,7 @@ class Host:
         self.out.clear()
         raw = struct.pack("<HHIII", cmd, 77, arg1, arg2, arg3) + data
         scp_dispatch(self.chip, SdpMessage(0x87, 0xFF, 0, 0xFF, 1, 1, 0, 0, raw))
+        self.chip.run_due()          # one turn of the chip's loop: deferred start-up runs
         (rep,) = self.out
         rc, seq = struct.unpack_from("<HH", rep.data)
         assert seq == 77

@@ -510,6 +510,7 @@ def test_lif_image_on_a_chip(tmp_path, bad):
         chip.mem.write_word(VCPU_BASE + VCPU_SIZE * p + 112, base)
         chip.mem.write(SDRAM_SYS, build_image("lif"))
         chip.cores[p].load(app, False, SDRAM_SYS)
+        chip.run_due()               # the kernel's start-up runs after the load command
         text = _iobuf(chip, p)
         if bad:
             assert chip.cpu_state(p) == CpuState.CPU_STATE_RTE
