@@ -20,7 +20,8 @@ in short::
 One generic runner: every transcript gets a fresh UDP socket (bound to
 127.0.0.1), so nothing is answered from another transcript's retry cache, and
 the board is the module's shared booted board unless the transcript says
-``board fresh``. The board is driven only over UDP.
+``board fresh`` (a booted board of its own) or ``board unbooted`` (an
+unbooted one, for the boot protocol). The board is driven only over UDP.
 
 A test at the end captures a short exchange with ``--pcap``, turns it into a
 transcript with tests/board/pcap_to_transcript.py and replays that.
@@ -92,6 +93,7 @@ class Transcript:
     line: int
     spec: str = ""
     fresh: bool = False
+    unbooted: bool = False
     xfail: str = ""
     steps: list = dataclasses.field(default_factory=list)
 
@@ -192,9 +194,10 @@ def parse_file(path):
         if head == "spec":
             cur.spec = code.split(None, 1)[1].strip() if len(words) > 1 else ""
         elif head == "board":
-            if words[1:] != ["fresh"]:
-                raise TranscriptError(f"{where}: only 'board fresh' is known")
+            if words[1:] not in (["fresh"], ["unbooted"]):
+                raise TranscriptError(f"{where}: 'board fresh' or 'board unbooted'")
             cur.fresh = True
+            cur.unbooted = words[1] == "unbooted"
         elif head == "xfail":
             if len(words) < 2:
                 raise TranscriptError(f"{where}: 'xfail REASON'")
@@ -241,11 +244,12 @@ def _check(t):
     for s in t.steps:
         if s.kind in ("send", "send-again", "expect") and not s.items:
             raise TranscriptError(f"{t.path.name}:{s.line}: empty {s.kind} body")
-    # Identical requests are answered from the retry cache (same socket, 3 s):
-    # a transcript must say so explicitly with send-again.
+    # Identical SCP requests are answered from the retry cache (same socket, 3 s):
+    # a transcript must say so explicitly with send-again. (Boot packets on 54321
+    # carry no seq and repeat legitimately.)
     seen = {}
     for s in t.steps:
-        if s.kind == "send" and all(isinstance(i, Lit) for i in s.items):
+        if s.kind == "send" and s.port == 17893 and all(isinstance(i, Lit) for i in s.items):
             key = (s.port, bytes(i.value for i in s.items))
             if key in seen:
                 raise TranscriptError(
@@ -370,6 +374,17 @@ def replay(t, board_ip):
 ALL = load_all()
 
 
+def start_board(tries=5, booted=True, **kw):
+    """A Board on a fresh loopback address; another test run on this machine may hold
+    an address already (EADDRINUSE), so move on to the next one."""
+    for i in range(tries):
+        try:
+            return Board(new_host(), booted=booted, **kw)
+        except RuntimeError as e:
+            if "Address already in use" not in str(e) or i == tries - 1:
+                raise
+
+
 def _param(t):
     marks = [pytest.mark.xfail(reason=t.xfail, strict=True)] if t.xfail else []
     return pytest.param(t, id=t.ident, marks=marks)
@@ -383,7 +398,7 @@ def test_enough_transcripts():
 @pytest.mark.parametrize("t", [_param(t) for t in ALL])
 def test_transcript(t, booted_board):
     if t.fresh:
-        b = Board(new_host(), booted=True)
+        b = start_board(booted=not t.unbooted)
         try:
             replay(t, b.host)
         finally:
@@ -437,7 +452,7 @@ def test_pcap_capture_converts_and_replays(tmp_path):
     from spinn_emu.consts import ScpCmd
 
     cap = tmp_path / "cap.pcap"
-    b = Board(new_host(), booted=True, pcap=cap)
+    b = start_board(pcap=cap)
     try:
         with ScpConnection(b.host) as c:
             c.call(255, 255, 0, ScpCmd.CMD_VER, n_args=3)
@@ -457,7 +472,7 @@ def test_pcap_capture_converts_and_replays(tmp_path):
     (t,) = ts
     assert sum(s.kind == "send" for s in t.steps) == 6
     assert sum(s.kind == "expect" for s in t.steps) == 6
-    b2 = Board(new_host(), booted=True)
+    b2 = start_board()
     try:
         replay(t, b2.host)       # a different board address: $BOARD_IP must have been used
     finally:
