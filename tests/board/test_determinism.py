@@ -1,0 +1,34 @@
+"""Determinism (issue 3): with no live input, the same network and seed give
+bit-identical spikes whatever the process scheduling, and whether paced in
+real time or run fast."""
+import pytest
+
+from spinn_emu.consts import CpuState
+from spinn_emu.protocol import sdram_layout as L
+from host_tools import controller as ctl
+from host_tools import simple_net as sn
+from host_tools.transport import ScpConnection
+from lsm_app.reservoir import lsm_network
+
+pytestmark = [pytest.mark.board, pytest.mark.slow]
+TICKS = 300
+
+
+def run(host, app_id, pacing):
+    pops, projs = lsm_network()
+    m = sn.map_network(pops, projs, seed=5, pacing=pacing, run_ticks=TICKS)
+    with ScpConnection(host) as conn:
+        n = sn.load(conn, m, app_id)
+        sn.start(conn, app_id)
+        ctl.wait_for_state(conn, app_id, CpuState.CPU_STATE_PAUSE, n, timeout=300)
+        out = sn.spikes(conn, m, "exc"), sn.spikes(conn, m, "inh")
+        ctl.stop_application(conn, app_id)
+    return out
+
+
+def test_fast_fast_and_real_time_give_the_same_spikes(booted_board):
+    a = run(booted_board.host, 70, L.PACING_FAST)
+    b = run(booted_board.host, 71, L.PACING_FAST)
+    c = run(booted_board.host, 72, L.PACING_REAL_TIME)
+    assert len(a[0]) > 100                      # the reservoir is active
+    assert a == b == c
