@@ -1,18 +1,31 @@
-"""``make demo``: start an emulated SpiNN-3, drive it as a host would, summarise.
+"""``make demo``: start an emulated SpiNN-3 and drive it as a host would.
 
-Today this boots the board over UDP, discovers it, loads the ``idle`` kernel
-on cores of every chip, runs it and stops it. The thesis LSM in closed loop
-replaces the middle part as host_tools and lsm_app arrive.
+1. boot it over UDP (54321) and discover it (CMD_VER, P2P table, CMD_INFO);
+2. map the thesis-sized reservoir (2000 LIF neurons, p = 0.05, 10 Poisson
+   inputs; lsm_app.reservoir) onto its cores, load it over SCP, run 1000
+   ticks, read the spike recordings and the cores' provenance back;
+3. print a summary and write a spike raster to out/raster.png.
+
+The closed-loop LSM with the simulated arm replaces step 2 when lsm_app is
+built (its issue); the demo shows what exists today.
 """
+import os
 import sys
 import time
 
-from spinn_emu.consts import CpuState, Signal
+from spinn_emu.consts import CpuState
+from spinn_emu.png import raster, write_png
+from spinn_emu.protocol import sdram_layout as L
 from host_tools import controller as ctl
+from host_tools import simple_net as sn
 from host_tools.board import private_emulator
 from host_tools.boot import boot
 from host_tools.machine import discover
 from host_tools.transport import ScpConnection
+from lsm_app.reservoir import lsm_network
+
+TICKS = 1000
+APP = 30
 
 
 def say(text):
@@ -20,33 +33,37 @@ def say(text):
 
 
 def main():
-    from spinn_emu.core.aplx import build_image
     t_start = time.monotonic()
     with private_emulator(progress=say) as host:
         x, y, name, ver = boot(host, progress=say)
         say(f"booted: {name} {ver}, boot chip ({x},{y})")
         with ScpConnection(host) as conn:
             chips = discover(conn)
-            n_cores = sum(c.n_cores for c in chips.values())
-            say(f"discovered {len(chips)} chips, {n_cores} cores, "
+            say(f"discovered {len(chips)} chips, {sum(c.n_cores for c in chips.values())} cores, "
                 f"{min(c.largest_sdram_block for c in chips.values())} bytes of SDRAM per chip")
-            app_id = 30
-            targets = {c: range(1, 5) for c in chips}
-            ctl.load_application(conn, targets, build_image("idle"), app_id, wait=True)
-            n = sum(len(v) for v in targets.values())
-            ctl.wait_for_state(conn, app_id, CpuState.CPU_STATE_WAIT, n)
-            ctl.send_signal(conn, Signal.SIG_START, app_id)
-            ctl.wait_for_state(conn, app_id, CpuState.CPU_STATE_SYNC0, n)
-            ctl.send_signal(conn, Signal.SIG_SYNC0, app_id)
-            ctl.wait_for_state(conn, app_id, CpuState.CPU_STATE_RUN, n)
-            time.sleep(0.5)
-            ticks = conn.read_word(1, 1, 0xE5007000 + 128 * 1 + 116)
-            say(f"{n} idle cores running on {len(chips)} chips; core (1,1,1) counted {ticks} ticks")
-            ctl.stop_application(conn, app_id)
-            time.sleep(0.1)
-            idle = ctl.count_state(conn, 0, CpuState.CPU_STATE_IDLE)
-            say(f"application stopped; {idle} application cores idle again")
-    say(f"done in {time.monotonic() - t_start:.1f} s (the LSM closed loop is still to come)")
+            pops, projs = lsm_network()
+            m = sn.map_network(pops, projs, seed=1, pacing=L.PACING_FAST, run_ticks=TICKS)
+            n = sn.load(conn, m, APP, progress=say)
+            say(f"loaded {n} cores: {', '.join(f'{p.label} {p.size} {p.model}' for p in pops)}")
+            t0 = time.monotonic()
+            sn.start(conn, APP)
+            ctl.wait_for_state(conn, APP, CpuState.CPU_STATE_PAUSE, n, timeout=600)
+            wall = time.monotonic() - t0
+            exc, inh = sn.spikes(conn, m, "exc"), sn.spikes(conn, m, "inh")
+            prov = sn.provenance(conn, m, "exc") + sn.provenance(conn, m, "inh")
+            ctl.stop_application(conn, APP)
+    ne, ni = m.pops["exc"].size, m.pops["inh"].size
+    secs = TICKS / 1000
+    say(f"ran {TICKS} ticks (1 ms each) in {wall:.1f} s of wall clock (fast pacing)")
+    say(f"spikes: exc {len(exc)} ({len(exc) / ne / secs:.1f} Hz), "
+        f"inh {len(inh)} ({len(inh) / ni / secs:.1f} Hz)")
+    say(f"synaptic events processed: {sum(p['n_pre_synaptic_events'] for p in prov)}, "
+        f"ring-buffer saturations: {sum(p['n_saturations'] for p in prov)}")
+    os.makedirs("out", exist_ok=True)
+    spikes = exc + [(t, i + ne) for t, i in inh]
+    write_png("out/raster.png", raster(spikes, ne + ni, TICKS))
+    say("wrote out/raster.png (time across, neurons down; inhibitory at the bottom)")
+    say(f"done in {time.monotonic() - t_start:.1f} s; the closed-loop LSM is still to come")
     return 0
 
 
