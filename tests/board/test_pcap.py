@@ -78,7 +78,13 @@ def _exchange(host):
 @pytest.fixture(scope="module")
 def capture(tmp_path_factory):
     path = tmp_path_factory.mktemp("pcap") / "board.pcap"
-    b = Board(new_host(), booted=True, pcap=path)
+    for attempt in range(5):       # another run on this machine may hold an address
+        try:
+            b = Board(new_host(), booted=True, pcap=path)
+            break
+        except RuntimeError as e:
+            if "Address already in use" not in str(e) or attempt == 4:
+                raise
     try:
         port, log = _exchange(b.host)
         time.sleep(0.2)

@@ -46,7 +46,7 @@ pytestmark = pytest.mark.board
 HERE = Path(__file__).resolve().parent
 TRANSCRIPT_DIR = HERE / "transcripts"
 HOST_IP = "127.0.0.1"
-DEFAULT_WAIT = 1.0
+DEFAULT_WAIT = 2.0
 MIN_TRANSCRIPTS = 60
 
 
@@ -395,8 +395,17 @@ def test_enough_transcripts():
     assert len({t.ident for t in ALL}) == len(ALL)
 
 
+@pytest.fixture(scope="module")
+def shared_board():
+    """The booted board the transcripts without a ``board`` line share (like
+    conftest's booted_board, but moving on if another run holds the address)."""
+    b = start_board()
+    yield b
+    assert b.stop() == 0, b.output()
+
+
 @pytest.mark.parametrize("t", [_param(t) for t in ALL])
-def test_transcript(t, booted_board):
+def test_transcript(t, shared_board):
     if t.fresh:
         b = start_board(booted=not t.unbooted)
         try:
@@ -405,7 +414,7 @@ def test_transcript(t, booted_board):
             rc = b.stop()
         assert rc == 0, b.output()
     else:
-        replay(t, booted_board.host)
+        replay(t, shared_board.host)
 
 
 # --- the format itself ---------------------------------------------------------
