@@ -5,6 +5,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 
 from spinn_emu.consts import BOOT_PORT, SCP_PORT
@@ -33,6 +34,15 @@ def free_loopback_host(first=2, last=254, prefix="127.0.0."):
     raise BoardStartError("no free loopback address for a private emulator")
 
 
+def _die_with_parent():
+    """Child side: the private board gets SIGTERM if its tool dies (PR_SET_PDEATHSIG)."""
+    try:
+        import ctypes
+        ctypes.CDLL(None).prctl(1, signal.SIGTERM, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+
+
 @contextlib.contextmanager
 def private_emulator(host=None, booted=False, progress=print):
     """Run ``spinn_emu boot`` for the duration of the block; yield its address
@@ -42,7 +52,8 @@ def private_emulator(host=None, booted=False, progress=print):
     if booted:
         cmd.append("--booted")
     progress(f"starting a private emulated SpiNN-3 on {host} ...")
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            preexec_fn=_die_with_parent)
     seen = []
     try:
         end = time.monotonic() + 60
@@ -57,6 +68,8 @@ def private_emulator(host=None, booted=False, progress=print):
             raise BoardStartError("the emulator did not start within 60 s")
         if proc.poll() is not None:
             raise BoardStartError(seen[-1] if seen else "the emulator exited at start-up")
+        # keep draining its output so a full pipe never blocks the board
+        threading.Thread(target=lambda: [None for _ in proc.stdout], daemon=True).start()
         yield host
     finally:
         if proc.poll() is None:

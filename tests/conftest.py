@@ -10,11 +10,19 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
 
 _next_addr = itertools.count(10)
+
+
+def die_with_parent():
+    """In the child before exec: SIGTERM it when the test process dies
+    (PR_SET_PDEATHSIG), so a killed test run leaves no board behind."""
+    import ctypes
+    ctypes.CDLL(None).prctl(1, signal.SIGTERM, 0, 0, 0)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -28,7 +36,7 @@ class Board:
             cmd += ["--pcap", str(pcap)]
         cmd += list(extra)
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     text=True, cwd=ROOT)
+                                     text=True, cwd=ROOT, preexec_fn=die_with_parent)
         self.lines = []
         end = time.monotonic() + 60
         while time.monotonic() < end:
@@ -37,9 +45,16 @@ class Board:
                 break
             self.lines.append(line.rstrip())
             if "listening" in line:
+                # keep draining the board's output, or a full pipe would block its chips
+                self._drain = threading.Thread(target=self._read_rest, daemon=True)
+                self._drain.start()
                 return
         self.stop()
         raise RuntimeError("board did not start: " + " | ".join(self.lines))
+
+    def _read_rest(self):
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip())
 
     def output(self):
         return "\n".join(self.lines)
@@ -48,11 +63,15 @@ class Board:
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)
         try:
-            out, _ = self.proc.communicate(timeout=15)
+            self.proc.wait(timeout=15)
         except subprocess.TimeoutExpired:
             self.proc.kill()
-            out, _ = self.proc.communicate()
-        self.lines += (out or "").splitlines()
+            self.proc.wait()
+        drain = getattr(self, "_drain", None)
+        if drain is not None:
+            drain.join(5)
+        else:
+            self.lines += (self.proc.stdout.read() or "").splitlines()
         return self.proc.returncode
 
 

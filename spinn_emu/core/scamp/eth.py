@@ -99,15 +99,23 @@ class Ethernet:
             self.boot_rx = {"n": n, "blocks": {}} if n <= BOOT_MAX_BLOCKS else None
         elif pkt.opcode == BootOp.FLOOD_FILL_BLOCK and self.boot_rx is not None:
             block = pkt.operand1 & 0xFF
-            if block < self.boot_rx["n"] and len(pkt.data) <= BOOT_BLOCK_BYTES:
-                self.boot_rx["blocks"][block] = pkt.data
+            if block < self.boot_rx["n"] and 4 <= len(pkt.data) <= BOOT_BLOCK_BYTES:
+                self.boot_rx["blocks"][block] = pkt.data       # a block carries >= 1 word
         elif pkt.opcode == BootOp.FLOOD_FILL_CONTROL and self.boot_rx is not None:
             rx, self.boot_rx = self.boot_rx, None
+            if pkt.operand1 != 1:
+                log.info("boot END with operand1 %d (not 1) ignored", pkt.operand1)
+                return
             if len(rx["blocks"]) != rx["n"]:
                 log.info("boot image incomplete (%d of %d blocks): still unbooted",
                          len(rx["blocks"]), rx["n"])
                 return
             image = b"".join(rx["blocks"][i] for i in range(rx["n"]))
+            if len(image) < BOOT_SV_OFFSET + BOOT_SV_LENGTH:
+                log.info("boot image of %d bytes has no system variables (bytes %d..%d): "
+                         "still unbooted", len(image), BOOT_SV_OFFSET,
+                         BOOT_SV_OFFSET + BOOT_SV_LENGTH - 1)
+                return
             sv = image[BOOT_SV_OFFSET:BOOT_SV_OFFSET + BOOT_SV_LENGTH]
             log.info("booted from a %d-byte image", len(image))
             from spinn_emu.chip import NnOp
@@ -141,6 +149,8 @@ class Ethernet:
             self.dropped += 1
             return
         me = self.chip
+        if msg.flags & C.SDPF_SUM:                # proc_route_msg: SDPF_SUM is cleared
+            msg = msg.replace(flags=msg.flags & ~C.SDPF_SUM)
         dest_x, dest_y = msg.dest_x, msg.dest_y
         if msg.dest_addr == 0xFFFF:
             dest_x, dest_y = me.x, me.y
