@@ -20,7 +20,7 @@ from typing import Iterable, List
 
 import pytest
 
-from spinn_machine import CoreSubsets, MulticastRoutingEntry, RoutingEntry
+from spinn_machine import CoreSubset, CoreSubsets, MulticastRoutingEntry, RoutingEntry
 from spinn_machine.tags import IPTag
 from spinnman.messages.scp.enums import Signal
 from spinnman.model.enums import CPUState
@@ -315,6 +315,10 @@ def test_execute_flood_idle_lifecycle(board, idle_image, deadline):
         info = infos.get_cpu_info(*xyp)
         assert info.state is CPUState.RUNNING, info
         assert info.application_id == APP_FLOOD, info
+    with deadline(60, "get_iobuf"):
+        iobufs = list(txrx.get_iobuf(CoreSubsets([CoreSubset(1, 1, [1, 2])])))
+    assert len(iobufs) == 2
+    assert all("idle: initialised" in b.iobuf for b in iobufs), [b.iobuf for b in iobufs]
 
     with deadline(60, "stop_application -> IDLE"):
         txrx.stop_application(APP_FLOOD)
@@ -322,6 +326,18 @@ def test_execute_flood_idle_lifecycle(board, idle_image, deadline):
     not_idle = {xyp: s for xyp, s in states.items() if s is not CPUState.IDLE}
     assert not not_idle and len(states) == n_cores
     assert txrx.get_core_state_count(APP_FLOOD, CPUState.RUNNING) == 0
+
+
+def test_router_diagnostics(board, deadline):
+    """get_router_diagnostics reads RTR_CONTROL, RTR_ESTAT and the 16 counters;
+    clear_router_diagnostic_counters writes RTR_DGEN (0xF100002C)."""
+    txrx = board.txrx
+    with deadline(30, "router diagnostics"):
+        diag = txrx.get_router_diagnostics(1, 0)
+        assert diag.mon == 0 and diag.wait_1 == 0x40 and diag.wait_2 == 0   # SC&MP rtr_init
+        assert len(diag.registers) == 16
+        txrx.clear_router_diagnostic_counters((1, 0))
+        assert all(r == 0 for r in txrx.get_router_diagnostics(1, 0).registers)
 
 
 def test_discover_scamp_connections(board, deadline):

@@ -1,0 +1,44 @@
+"""Run, pause, resume (issue 3): cores pause when the run time is reached;
+SDP port 3 CMD_RUNTIME (FEC simulation control) sets a new run time and
+puts them in the next sync state (SYNC1 after a SYNC0 start); the SYNC1
+signal resumes them and time carries on where it stopped."""
+import pytest
+
+from spinn_emu.consts import CpuState, ScpCmd, Signal
+from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol.scp import ScpRequest, encode_request
+from spinn_emu.protocol.sdp import SdpMessage
+from host_tools import controller as ctl
+from host_tools import simple_net as sn
+from host_tools.transport import ScpConnection
+
+pytestmark = pytest.mark.board
+APP = 90
+CMD_RUNTIME = 7          # FEC SDP_RUNNING_MESSAGE_CODES.SDP_NEW_RUNTIME_ID_CODE
+
+
+def test_pause_new_runtime_and_resume(booted_board):
+    pops = [sn.Population("src", "poisson", 20, rate_hz=100.0),
+            sn.Population("dst", "lif", 50, record=("spikes", "v"))]
+    projs = [sn.Projection("src", "dst", 0.5, 2.0)]
+    m = sn.map_network(pops, projs, seed=2, pacing=L.PACING_FAST, run_ticks=100)
+    with ScpConnection(booted_board.host) as conn:
+        n = sn.load(conn, m, APP)
+        sn.start(conn, APP)
+        ctl.wait_for_state(conn, APP, CpuState.CPU_STATE_PAUSE, n, timeout=60)
+        first = sn.spikes(conn, m, "dst")
+        assert first and max(t for t, _ in first) < 100
+        for s in m.slices:             # new runtime to every core, on its SDP port 3
+            req = encode_request(ScpRequest(CMD_RUNTIME, 1, 150, 0, 100, b"\0\0\0\0"))
+            conn.send_sdp(SdpMessage(0x07, 0, (3 << 5) | s.core, 0xFF, s.chip[0], s.chip[1],
+                                     0, 0, req))
+        ctl.wait_for_state(conn, APP, CpuState.CPU_STATE_SYNC1, n)
+        ctl.send_signal(conn, Signal.SIG_SYNC1, APP)
+        ctl.wait_for_state(conn, APP, CpuState.CPU_STATE_PAUSE, n, timeout=60)
+        both = sn.spikes(conn, m, "dst")
+        prov = sn.provenance(conn, m, "dst")
+        ctl.stop_application(conn, APP)
+    assert both[:len(first)] == first                    # the first run's record is kept
+    later = [t for t, _ in both[len(first):]]
+    assert later and min(later) >= 100 and max(later) < 250   # time went on from 100
+    assert prov[0]["ticks_run"] == 250
