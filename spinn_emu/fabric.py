@@ -101,6 +101,23 @@ class Fabric:
         self.sent += 1
         return True
 
+    def try_send(self, link, kind, payload):
+        """Like :meth:`send_link` (no P2P fields), but tells a full inbox from a down
+        link: 1 sent, 0 the neighbour's inbox is full (try again later), -1 down."""
+        path = self.paths.get(link)
+        if path is None:
+            return -1
+        try:
+            self.sock.sendto(_FRAME_HDR.pack(kind, (link + 3) % 6, self.me[0], self.me[1],
+                                             0, 0, 0) + payload, path)
+        except BlockingIOError:
+            return 0
+        except OSError:
+            self.refused += 1
+            return -1
+        self.sent += 1
+        return 1
+
     def recv(self):
         """-> :class:`RawFrame` (the fields of :data:`Frame`), or None when empty."""
         try:

@@ -6,114 +6,88 @@ Each core sees its own time, counted from 0 at its application's first tick
 (``tick - core.time_base``), as a chip's cores do; the engine's tick is the
 board's.
 
-1. each running tick kernel's timer callback, in core order; the packets
-   its core sends are routed by this chip's router;
-2. exchange rounds over the links: in round r each chip sends every
-   neighbour, on every link, one batch (possibly empty) with the packets
-   routed out on that link, and waits for one batch from every live link.
-   Arriving packets are routed again (default routing, relays, deliveries).
-   Each batch header carries the sender's total sent this round; on the
-   SpiNN-3 every chip is every other chip's neighbour, so after each round
-   every chip knows the board total and all stop after the first round in
-   which nobody sent anything. A packet is thus delivered in the tick it was
-   sent, however many hops it takes;
-3. each core that packets reached processes them (``receive``), then every
-   running core ends the tick (``end_tick``).
+1. each running tick kernel's timer callback, in core order; the packets its
+   cores send are collected in that order;
+2. the chip routes those packets over the *whole board* itself: every chip
+   holds a copy of every other chip's MC table (below), so it follows each
+   packet hop by hop with the same routing rule each router applies
+   (:func:`spinn_emu.router.mc.mc_board_route`: the table of the chip the
+   packet is on, default routing of unmatched link arrivals, dropping of
+   unmatched local packets), however many hops it takes (a packet still
+   travelling after ``MAX_BOARD_HOPS`` hops, i.e. in a routing loop, is lost);
+3. one exchange: on the SpiNN-3 every chip is a direct neighbour of every
+   other, so each chip sends each live neighbour *chip* one message (on its
+   lowest link to it; (0,0) has two links to (0,1)) holding the deliveries
+   to that chip's cores and the EXT_MC count of the hops its packets made
+   through that chip's router, and waits for one message from each. The
+   chip's own counters count its own hops (LOC_MC, EXT_MC, DUMP_MC) at once;
+   a relay chip's counters thus count every hop as the hardware does;
+4. each core that packets reached processes them (``receive``), then every
+   running core ends the tick (``end_tick``). A core's packets come in the
+   order hop-by-hop routing hands them over: its chip's own packets first (in
+   sending order), then by the number of hops, then by the arrival links of
+   the path (last hop first, lowest link first), then in the order their
+   chip sent them. So packets are delivered in the tick they were sent.
+
+The message header (:data:`_HDR`) also carries the sender's "a core of mine
+runs tick T + 1" flag: the session ends after the first tick in which no
+chip has such a core; a SYNC signal starts the next one, the tick count
+carrying on.
+
+Tables: the MC tables are static during a session. The first tick of each
+session starts with a *hello* exchange in which every chip sends every
+neighbour its compacted table (and waits for theirs) before routing. A chip
+whose table changes during a session sends it again (before its next tick
+message) and the others route with it from then on.
 
 Pacing: a chip with running cores starts tick T at ``t0 + n * period`` (real
 time, ``period`` = the system region's timer period = dt x time_scale_factor,
-the slowest of the chip's cores; a tick finishing late
-is an overrun, counted in the cores' provenance) or at once (fast). A chip
-without running cores is driven by its neighbours' batches. Both pacings run
-the same ticks in the same order, so spikes are bit-identical.
-
-The session ends after the first tick in which no chip has a core that will
-run the next tick (round-0 headers carry that flag); a SYNC signal starts the
-next one, the tick count carrying on.
+the slowest of the chip's cores; a tick finishing late is an overrun, counted
+in the cores' provenance) or at once (fast). A chip that gets a message for
+the tick it is about to run starts it then (a chip without running cores is
+driven that way). Both pacings run the same ticks in the same order, so
+spikes are bit-identical.
 """
+import gc
 import logging
 import struct
 import time
 
 import numpy as np
-from construct import Int8ul, Int16ul, Int32ul, Padding, Struct
 
+from spinn_emu import consts as C
 from spinn_emu.consts import NUM_CPUS, CpuState
 from spinn_emu.core.tick_kernel import PacketSink
 from spinn_emu.fabric import FrameKind
-from spinn_emu.router.mc import LOCAL, compact_table, mc_route
+from spinn_emu.router.diagnostics import EXT_MC
+from spinn_emu.router.mc import (MAX_BOARD_HOPS, compact_table, mc_board_route,
+                                 mc_group_deliveries)
 
 log = logging.getLogger("spinn_emu.tick")
+_clock = time.thread_time
 
-McBatchHeader = Struct(
-    "tick" / Int32ul,
-    "round" / Int16ul,
-    "active" / Int8ul,          # round 0: the sender has cores running tick + 1
-    Padding(1),
-    "sent_total" / Int32ul,     # packets the sender put on all its links this round
-    "n" / Int32ul,              # packets in this batch
-)
-MC_HDR = McBatchHeader.sizeof()
-_MC_HDR = struct.Struct("<IHBxII")         # the same header, precompiled for the hot path
-assert _MC_HDR.size == MC_HDR
-STALL_TIMEOUT = 2.0             # a neighbour silent this long in a round is taken as dead
-
-
-class BatchHeader:
-    __slots__ = ("tick", "round", "active", "sent_total", "n")
-
-    def __init__(self, tick, rnd, active, sent_total, n):
-        self.tick, self.round, self.active, self.sent_total, self.n = tick, rnd, active, sent_total, n
+# Message header: kind, sender chip index, flag (TICK: sender active after this tick;
+# TABLE: this is the session's hello), tick, table version, EXT_MC hops for the
+# receiver (TICK), n (TICK: deliveries, TABLE: entries), spare.
+_HDR = struct.Struct("<BBBxIIIII")
+HDR = _HDR.size                 # 24: the int64 rows after it stay 8-byte aligned
+KIND_TICK = 1                   # then n rows (order, key, payload, cores | flag << 24), int64
+KIND_TABLE = 2                  # then n keys, n masks, n routes (u32): the compacted table
+RETRY_S = 0.0002                # retry a send to a full inbox after this long
+TABLE_POLL_S = 0.002            # look for a changed MC table this often between ticks
+STALL_TIMEOUT = 2.0             # a neighbour silent this long while waited for is taken as dead
+N_CHIPS = len(C.CHIPS)
+CHIP_INDEX = {c: i for i, c in enumerate(C.CHIPS)}
+_EMPTY_REC = np.zeros((0, 4), np.int64)
 
 
-_EMPTY_U32 = np.zeros(0, np.uint32)
-_EMPTY_U8 = np.zeros(0, np.uint8)
-
-
-def encode_batch(tick, rnd, active, sent_total, keys, payloads, flags):
-    """An MC batch (header :data:`McBatchHeader`, then keys, payloads, flags)."""
-    hdr = _MC_HDR.pack(tick & 0xFFFFFFFF, rnd, int(active), sent_total, len(keys))
-    if len(keys) == 0:
-        return hdr
-    return hdr + keys.astype("<u4").tobytes() + payloads.astype("<u4").tobytes() + \
-        flags.astype(np.uint8).tobytes()
-
-
-def decode_batch(raw):
-    tick, rnd, active, sent_total, n = _MC_HDR.unpack_from(raw)
-    if len(raw) != MC_HDR + 9 * n:
-        raise ValueError(f"MC batch of {len(raw)} bytes does not hold {n} packets")
-    h = BatchHeader(tick, rnd, active, sent_total, n)
-    if n == 0:
-        return h, _EMPTY_U32, _EMPTY_U32, _EMPTY_U8
-    o = MC_HDR
-    keys = np.frombuffer(raw, "<u4", n, o)
-    pls = np.frombuffer(raw, "<u4", n, o + 4 * n)
-    flags = np.frombuffer(raw, np.uint8, n, o + 8 * n)
-    return h, keys, pls, flags
-
-
-class _Packets:
-    """Packets accumulated for one destination (a link or a core)."""
-    __slots__ = ("k", "p", "f")
-
-    def __init__(self):
-        self.k, self.p, self.f = [], [], []
-
-    def add(self, k, p, f):
-        if len(k):
-            self.k.append(k)
-            self.p.append(p)
-            self.f.append(f)
-
-    def arrays(self):
-        if not self.k:
-            z = np.zeros(0, np.uint32)
-            return z, z, np.zeros(0, np.uint8)
-        return np.concatenate(self.k), np.concatenate(self.p), np.concatenate(self.f)
-
-    def __len__(self):
-        return sum(len(k) for k in self.k)
+def _board_links():
+    """nb[c, l]: the chip index link l of chip c reaches (-1: no such link)."""
+    nb = np.full((N_CHIPS, 6), -1, np.int64)
+    for c, (x, y) in enumerate(C.CHIPS):
+        for l in C.SPINN3_LINKS.get((x, y), ()):
+            nb[c, l] = CHIP_INDEX[C.link_dest(x, y, l)]
+    return nb
 
 
 class TickEngine:
@@ -124,18 +98,39 @@ class TickEngine:
         self.in_tick = False
         self.t0 = 0.0
         self.tick0 = 0
-        self.dead_links = set()
-        self.batches = {}             # (tick, round) -> {link: (header, keys, pls, flags)}
-        self.round = 0
-        self._table = None
+        self.me = CHIP_INDEX.get(chip.me, 0)
+        self._nb_all = _board_links()
+        # my links to each neighbour chip (a frame goes on the lowest)
+        self.chip_link = {}
+        for l in sorted(chip.links):
+            c = int(self._nb_all[self.me, l])
+            if c >= 0 and c != self.me:
+                self.chip_link.setdefault(c, l)
+        self.dead = set()             # neighbour chips taken as dead
+        self._live = sorted(self.chip_link)
+        self._nb = None
+        self.need_hello = True        # the next tick is a session's first
+        self.phase = None             # None, "hello" or "tick": what the tick waits for
+        self.msgs = {}                # tick -> {chip: (active, ext_mc, rec)}
+        self.hellos = {}              # tick -> {chip}
+        self.tables = {}              # chip -> (key, mask, route) compacted, as last sent
+        self._own = None
         self._table_version = None
+        self._sent_version = None
+        self._board = None
+        self._deltas = np.zeros(N_CHIPS, np.int64)
         self._timer = None
         self._stall = None
+        self._frozen = False
+        self._backlog = {}            # chip -> payloads waiting for room in its inbox
+        self._retry = None
+        self._retry_from = 0.0
         self.overruns = 0
         self.ticks_run = 0
         self.busy = {"tick": 0.0, "route": 0.0, "finish": 0.0}   # s of CPU per phase
         self.session_start = None
         self._warm_up()
+        chip.call_later(TABLE_POLL_S, self._poll_table)
 
     def _report(self):
         """Log the session's timing (debug level): ticks, wall time, CPU per phase."""
@@ -155,7 +150,12 @@ class TickEngine:
         """Load the compiled router now, not in the first tick (a real-time run
         must not start with a half-second overrun)."""
         z = np.zeros(1, np.uint32)
-        mc_route(z, np.full(1, LOCAL, np.int64), z, z, z, np.zeros(16, np.uint32), z)
+        tk, tm, tr = (np.zeros(1, np.uint32) for _ in range(3))
+        rec, _ = mc_board_route(z, z, np.zeros(1, np.uint8), 0, self._nb_all,
+                                np.array([0, 1] + [1] * (N_CHIPS - 1), np.int64), tk, tm, tr,
+                                np.zeros(16, np.uint32), np.zeros(N_CHIPS, np.int64),
+                                MAX_BOARD_HOPS)
+        mc_group_deliveries(np.zeros((1, 4), np.int64), NUM_CPUS)
 
     @property
     def next_tick(self):
@@ -175,11 +175,26 @@ class TickEngine:
     def kick(self, t0):
         """A SYNC signal: cores may have started running; join/continue the session."""
         if not self.in_session:
-            self.in_session = True
+            self._enter_session()
             self.t0 = t0
             self.tick0 = self.tick
             log.debug("chip %s: session from tick %d", self.chip.me, self.tick)
         self._schedule()
+
+    def _enter_session(self):
+        self.in_session = True
+        if not self._frozen:
+            # keep the collector's passes short mid-session: what exists now (the
+            # loaded network, numba, ...) is moved out of its view
+            gc.freeze()
+            self._frozen = True
+
+    def _leave_session(self):
+        self.in_session = False
+        self.need_hello = True
+        if self._frozen:
+            gc.unfreeze()
+            self._frozen = False
 
     def _pacing(self, cores):
         if not cores:
@@ -193,178 +208,289 @@ class TickEngine:
             return
         period = self._pacing(self.running_cores())
         if period is None:
-            return                     # driven by the neighbours' batches
-        delay = 0.0 if period == 0 else self.t0 + (self.tick - self.tick0) * period - time.monotonic()
-        self._timer = self.chip.call_later(max(0.0, delay), self._timer_fired)
+            return                     # driven by the neighbours' messages
+        if period == 0:
+            self._timer = self.chip.call_later(0.0, self._timer_fired)
+            return
+        due = self.t0 + (self.tick - self.tick0) * period
+        # the chip's loop waits in whole milliseconds (rounded up): wake a
+        # millisecond early and sleep the rest precisely
+        self._timer = self.chip.call_later(max(0.0, due - time.monotonic() - 0.001),
+                                           self._timer_fired, due)
 
-    def _timer_fired(self):
+    def _timer_fired(self, due=None):
         self._timer = None
         if not self.in_tick and self.in_session:
+            if due is not None:
+                rest = due - time.monotonic()
+                if rest > 0:
+                    time.sleep(rest)
             self.begin_tick()
 
-    # --- one tick ----------------------------------------------------------------
-    def _router_table(self):
+    # --- routing tables -----------------------------------------------------------
+    def _own_table(self):
         mc = self.chip.mc
         if mc.version != self._table_version:
             self._table_version = mc.version
-            self._table = compact_table(mc.key, mc.mask, mc.route)
-        return self._table
+            self._own = compact_table(mc.key, mc.mask, mc.route)
+            self._board = None
+        return self._own
 
-    def _dest(self, table, key):
-        d = table.get(key)
-        if d is None:
-            d = table[key] = _Packets()
-        return d
+    def _board_table(self):
+        """(offsets, keys, masks, routes): every chip's compacted table, in chip order."""
+        if self._board is None:
+            parts = [self._own if c == self.me else self.tables.get(c) for c in range(N_CHIPS)]
+            off = np.zeros(N_CHIPS + 1, np.int64)
+            ks, ms, rs = [], [], []
+            for c, t in enumerate(parts):
+                n = 0 if t is None else len(t[0])
+                off[c + 1] = off[c] + n
+                if n:
+                    ks.append(t[0])
+                    ms.append(t[1])
+                    rs.append(t[2])
+            cat = (lambda a: np.ascontiguousarray(np.concatenate(a), np.uint32) if a
+                   else np.zeros(0, np.uint32))
+            self._board = (off, cat(ks), cat(ms), cat(rs))
+        return self._board
 
-    def _route(self, keys, pls, flags, src_link):
-        """Route a batch; deliveries to self.inbox, link output to self.out."""
-        if len(keys) == 0:
+    def _board_links(self):
+        if self._nb is None:
+            nb = self._nb_all.copy()
+            for c in self.dead:
+                nb[nb == c] = -1
+            self._nb = nb
+        return self._nb
+
+    def _mark_dead(self, c):
+        if c not in self.dead:
+            self.dead.add(c)
+            self._backlog.pop(c, None)
+            self._live = [x for x in sorted(self.chip_link) if x not in self.dead]
+            self._nb = None
+
+    def _send(self, c, payload):
+        """Send a message to neighbour chip ``c``; one its inbox has no room for
+        (a datagram inbox holds a few frames) waits in order for a retry."""
+        q = self._backlog.get(c)
+        if q:
+            q.append(payload)
             return
-        tk, tm, tr = self._router_table()
-        routes = np.zeros(len(keys), np.uint32)
-        src = np.full(len(keys), src_link, np.int64)
-        mc_route(keys, src, tk, tm, tr, self.chip.rtr.counters, routes)
-        used = int(np.bitwise_or.reduce(routes))
-        for l in range(6):
-            if used >> l & 1:
-                idx = np.nonzero((routes >> np.uint32(l)) & 1)[0]
-                self._dest(self.out, l).add(keys[idx], pls[idx], flags[idx])
-        for p in range(1, NUM_CPUS):
-            if used >> (6 + p) & 1:
-                idx = np.nonzero((routes >> np.uint32(6 + p)) & 1)[0]
-                self._dest(self.inbox, p).add(keys[idx], pls[idx], flags[idx])
+        r = self.chip.fabric.try_send(self.chip_link[c], FrameKind.MC, payload)
+        if r < 0:
+            self._mark_dead(c)
+        elif r == 0:
+            self._backlog[c] = [payload]
+            if self._retry is None:
+                self._retry_from = time.monotonic()
+                self._retry = self.chip.call_later(RETRY_S, self._flush_backlog)
 
+    def _flush_backlog(self):
+        self._retry = None
+        fab = self.chip.fabric
+        for c, q in list(self._backlog.items()):
+            while q:
+                r = fab.try_send(self.chip_link[c], FrameKind.MC, q[0])
+                if r == 0:
+                    break
+                q.pop(0)
+                if r < 0:
+                    self._mark_dead(c)
+            if not q:
+                self._backlog.pop(c, None)
+        if self._backlog:
+            if time.monotonic() - self._retry_from > STALL_TIMEOUT:
+                for c in list(self._backlog):
+                    log.info("chip %s: chip %s takes no frames: taken as down", self.chip.me,
+                             C.CHIPS[c])
+                    self._mark_dead(c)
+            else:
+                self._retry = self.chip.call_later(RETRY_S, self._flush_backlog)
+
+    def _poll_table(self):
+        """Every TABLE_POLL_S: a table changed between ticks goes to the neighbours
+        at once, before the next tick routes with it."""
+        self.chip.call_later(TABLE_POLL_S, self._poll_table)
+        if not self.in_tick and self.chip.mc.version != self._sent_version and self._live:
+            self._send_table(False)
+
+    def _send_table(self, hello):
+        k, m, r = self._own_table()
+        payload = (_HDR.pack(KIND_TABLE, self.me, int(hello), self.tick & 0xFFFFFFFF,
+                             self._table_version & 0xFFFFFFFF, 0, len(k), 0)
+                   + k.astype("<u4").tobytes() + m.astype("<u4").tobytes()
+                   + r.astype("<u4").tobytes())
+        for c in list(self._live):
+            self._send(c, payload)
+        self._sent_version = self._table_version
+
+    # --- one tick ----------------------------------------------------------------
     def begin_tick(self):
-        chip = self.chip
         if self.session_start is None:
             self.session_start = (time.monotonic(), self.ticks_run)
-        t_begin = time.perf_counter()
+        t_begin = _clock()
         self.in_tick = True
-        self.cores = self.running_cores()
-        self.started = time.monotonic()
-        self.inbox = {}
-        self.out = {}
+        self.cores = cores = self.running_cores()
         sink = PacketSink()
         t = self.tick
-        for c in self.cores:
+        for c in cores:
             try:
                 c.kernel.tick(t - c.time_base, sink)
             except Exception as e:                         # never lose the chip
                 c.kernel_failed(f"tick {t}: {e!r}")
-        keys, pls, flags = sink.arrays()
-        t_routed = time.perf_counter()
+        self.sent = sink.arrays()
+        self.my_active = any(c.end_tick is None or t + 1 < c.end_tick for c in cores)
+        t_routed = _clock()
         self.busy["tick"] += t_routed - t_begin
-        self._route(keys, pls, flags, LOCAL)
-        self.round = 0
-        self._send_round()
-        self.busy["route"] += time.perf_counter() - t_routed
-
-    def _active_after(self):
-        t = self.tick
-        return any(c.end_tick is None or t + 1 < c.end_tick for c in self.cores)
-
-    def _live_links(self):
-        return [l for l in self.chip.links if l not in self.dead_links]
-
-    def _send_round(self):
-        chip = self.chip
-        live = self._live_links()
-        out = self.out
-        sent_total = sum(len(out[l]) for l in live if l in out)
-        active = self._active_after() if self.round == 0 else False
-        self.my_active = active if self.round == 0 else self.my_active
-        self.my_sent = sent_total
-        empty = None
-        for l in live:
-            if l in out:
-                k, p, f = out[l].arrays()
-                payload = encode_batch(self.tick, self.round, active, sent_total, k, p, f)
-            else:
-                if empty is None:
-                    empty = encode_batch(self.tick, self.round, active, sent_total,
-                                         _EMPTY_U32, _EMPTY_U32, _EMPTY_U8)
-                payload = empty
-            if not chip.fabric.send_link(l, FrameKind.MC, payload):
-                self.dead_links.add(l)
-        self.out = {}
-        self.round_started = time.monotonic()
+        if self.chip.mc.version != self._table_version or self.need_hello:
+            self._own_table()
+            if self.need_hello or self._sent_version != self._table_version:
+                self._send_table(self.need_hello)
+        self._wait_from = time.monotonic()
         if self._stall is None:
             self._stall = self.chip.call_later(STALL_TIMEOUT / 4, self._watchdog)
-        self._try_complete_round()
+        if self.need_hello:
+            self.phase = "hello"
+            self.busy["route"] += _clock() - t_routed
+            self._try_hello()
+        else:
+            self._route_and_send()
+            self.busy["route"] += _clock() - t_routed
+            self._try_complete()
+
+    def _try_hello(self):
+        got = self.hellos.get(self.tick, ())
+        for c in self._live:
+            if c not in got:
+                return
+        self.hellos.pop(self.tick, None)
+        self.need_hello = False
+        t = _clock()
+        self._route_and_send()
+        self.busy["route"] += _clock() - t
+        self._try_complete()
+
+    def _route_and_send(self):
+        keys, pls, flags = self.sent
+        me = self.me
+        deltas = self._deltas
+        if len(keys):
+            off, tk, tm, tr = self._board_table()
+            deltas[:] = 0
+            rec, start = mc_board_route(keys, pls, flags, me, self._board_links(), off, tk, tm,
+                                        tr, self.chip.rtr.counters, deltas, MAX_BOARD_HOPS)
+            self.local_rec = rec[start[me]:start[me + 1]]
+        else:
+            rec = start = None
+            self.local_rec = _EMPTY_REC
+        self.phase = "tick"
+        hdr = _HDR.pack
+        t = self.tick & 0xFFFFFFFF
+        act = int(self.my_active)
+        for c in list(self._live):
+            if rec is None or start[c] == start[c + 1]:
+                self._send(c, hdr(KIND_TICK, me, act, t, 0, int(deltas[c]) if rec is not None
+                                  else 0, 0, 0))
+            else:
+                a, b = start[c], start[c + 1]
+                self._send(c, hdr(KIND_TICK, me, act, t, 0, int(deltas[c]), b - a, 0)
+                           + rec[a:b].tobytes())
 
     def _watchdog(self):
-        """Every STALL_TIMEOUT / 4 while ticking: a link silent for STALL_TIMEOUT
-        in the current round is taken as down (its chip died)."""
+        """Every STALL_TIMEOUT / 4 while ticking: a neighbour silent for STALL_TIMEOUT
+        while waited for is taken as down (its chip died)."""
         self._stall = None
         if not self.in_tick:
             return
-        if time.monotonic() - self.round_started > STALL_TIMEOUT:
-            got = self.batches.get((self.tick, self.round), {})
-            for l in self._live_links():
-                if l not in got:
-                    log.info("chip %s: no batch on link %d for tick %d: link taken as down",
-                             self.chip.me, l, self.tick)
-                    self.dead_links.add(l)
-            self._try_complete_round()
+        if time.monotonic() - self._wait_from > STALL_TIMEOUT:
+            got = (self.hellos if self.phase == "hello" else self.msgs).get(self.tick, ())
+            for c in list(self._live):
+                if c not in got:
+                    log.info("chip %s: nothing from chip %s for tick %d: taken as down",
+                             self.chip.me, C.CHIPS[c], self.tick)
+                    self._mark_dead(c)
+            if self.phase == "hello":
+                self._try_hello()
+            else:
+                self._try_complete()
         if self.in_tick:
             self._stall = self.chip.call_later(STALL_TIMEOUT / 4, self._watchdog)
 
     def on_batch(self, link, raw):
-        h, keys, pls, flags = decode_batch(raw)
-        self.batches.setdefault((h.tick, h.round), {})[link] = (h, keys, pls, flags)
+        """A tick-engine frame from a neighbour (``link``: the arrival link)."""
+        kind, sender, flag, tick, _ver, ext, n, _ = _HDR.unpack_from(raw)
+        if kind == KIND_TABLE:
+            if len(raw) != HDR + 12 * n:
+                raise ValueError(f"MC table message of {len(raw)} bytes does not hold {n} entries")
+            t = np.frombuffer(raw, "<u4", 3 * n, HDR).astype(np.uint32).reshape(3, n)
+            self.tables[sender] = (t[0], t[1], t[2])
+            self._board = None
+            if not flag:
+                return
+            self.hellos.setdefault(tick, set()).add(sender)
+        elif kind == KIND_TICK:
+            if len(raw) != HDR + 32 * n:
+                raise ValueError(f"MC tick message of {len(raw)} bytes does not hold {n} rows")
+            rec = np.frombuffer(raw, np.int64, 4 * n, HDR).reshape(n, 4) if n else _EMPTY_REC
+            self.msgs.setdefault(tick, {})[sender] = (flag, ext, rec)
+        else:
+            raise ValueError(f"MC message of unknown kind {kind}")
         if not self.in_tick:
-            if h.tick == self.tick and h.round == 0:
-                self.in_session = True      # driven by a neighbour
+            if tick == self.tick:
+                if not self.in_session:
+                    self._enter_session()   # driven by a neighbour
                 if self._timer is not None:
                     self.chip.cancel(self._timer)
                     self._timer = None
                 self.begin_tick()
             return
-        if h.tick == self.tick and h.round == self.round:
-            self._try_complete_round()
+        if tick == self.tick:
+            if self.phase == "hello":
+                self._try_hello()
+            elif kind == KIND_TICK:
+                self._try_complete()
 
-    def _try_complete_round(self):
-        if not self.in_tick:
+    def _try_complete(self):
+        if not self.in_tick or self.phase != "tick":
             return
-        key = (self.tick, self.round)
-        got = self.batches.get(key, {})
-        live = self._live_links()
-        if any(l not in got for l in live):
-            return
-        self.batches.pop(key, None)
-        t_round = time.perf_counter()
-        board_sent = self.my_sent
-        seen = set()
-        any_active = self.my_active
-        for l in sorted(got):
-            h, keys, pls, flags = got[l]
-            nb = self.chip.fabric.neighbour.get(l)
-            if nb not in seen:
-                seen.add(nb)
-                board_sent += h.sent_total
-            if self.round == 0 and h.active:
-                any_active = True
-            self._route(np.ascontiguousarray(keys), np.ascontiguousarray(pls),
-                        np.ascontiguousarray(flags), l)
-        if self.round == 0:
-            self.board_active = any_active
-        self.busy["route"] += time.perf_counter() - t_round
-        if board_sent == 0:
-            self._finish_tick()
-        else:
-            self.round += 1
-            self._send_round()
-
-    def _finish_tick(self):
-        t_fin = time.perf_counter()
         t = self.tick
+        got = self.msgs.get(t)
+        live = self._live
+        if live and (got is None or len(got) < len(live) or any(c not in got for c in live)):
+            return
+        self.msgs.pop(t, None)
+        self.phase = None
+        t_fin = _clock()
+        active = self.my_active
+        parts = [self.local_rec] if len(self.local_rec) else []
+        ext_mc = 0
+        if got:
+            for c in live:
+                act, ext, rec = got[c]
+                if act:
+                    active = True
+                ext_mc += ext
+                if len(rec):
+                    parts.append(rec)
+        if ext_mc:
+            ctr = self.chip.rtr.counters
+            ctr[EXT_MC] = (int(ctr[EXT_MC]) + ext_mc) & 0xFFFFFFFF
+        self.board_active = active
+        self._finish_tick(parts, t_fin)
+
+    def _finish_tick(self, parts, t_fin):
+        t = self.tick
+        box = None
+        if parts:
+            rec = parts[0] if len(parts) == 1 and parts[0].flags.writeable else np.concatenate(parts)
+            box = mc_group_deliveries(rec, NUM_CPUS)
         for c in self.cores:
             local = t - c.time_base                 # each core counts its own time from 0
             try:
-                box = self.inbox.get(c.p)
                 if box is not None:
-                    k, p, f = box.arrays()
-                    c.kernel.receive(local, k, p, f)
+                    a, b = box[3][c.p], box[3][c.p + 1]
+                    if b > a:
+                        c.kernel.receive(local, box[0][a:b], box[1][a:b], box[2][a:b])
                 c.kernel.end_tick(local)
             except Exception as e:
                 c.kernel_failed(f"tick {t}: {e!r}")
@@ -382,14 +508,16 @@ class TickEngine:
         self.ticks_run += 1
         self.tick = t + 1
         self.in_tick = False
-        self.batches = {k: v for k, v in self.batches.items() if k[0] >= self.tick}
-        self.busy["finish"] += time.perf_counter() - t_fin
+        for d in (self.msgs, self.hellos):
+            if d and min(d) < self.tick:
+                for k in [k for k in d if k < self.tick]:
+                    del d[k]
+        self.busy["finish"] += _clock() - t_fin
         if not self.board_active:
-            self.in_session = False
+            self._leave_session()
             self._report()
             return
-        pending = self.batches.get((self.tick, 0))
         if self.running_cores():
             self._schedule()
-        elif pending:
+        elif self.tick in self.msgs or self.tick in self.hellos:
             self.begin_tick()                       # a neighbour has already started it
