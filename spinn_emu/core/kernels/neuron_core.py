@@ -170,10 +170,22 @@ def _process_spike(t, spike, pt_key, pt_mask, pt_start, pt_count, pt_ncb, pt_cor
 
 
 @njit(cache=True)
-def _receive(t, keys, payloads, has_payload, pt_key, pt_mask, pt_start, pt_count, pt_ncb,
-             pt_core_mask, pt_shift, pt_nn, al_valid, al_base, al_nrows, row_off, row_words,
-             ring, cf, k):
-    """One burst of packets: input buffer (with overflow counting), then every spike."""
+def _receive(t, keys, payloads, has_payload, pt, al, row_off, row_words, ring, cf, k):
+    """One burst of packets: input buffer (with overflow counting), then every spike.
+    ``pt`` rows: the master population table's key, mask, start, count, n_colour_bits,
+    core_mask, mask_shift, n_neurons; ``al`` rows: the address list's valid, base row,
+    n_rows."""
+    pt_key = pt[0]
+    pt_mask = pt[1]
+    pt_start = pt[2]
+    pt_count = pt[3]
+    pt_ncb = pt[4]
+    pt_core_mask = pt[5]
+    pt_shift = pt[6]
+    pt_nn = pt[7]
+    al_valid = al[0]
+    al_base = al[1]
+    al_nrows = al[2]
     cap = cf[CF_CAPACITY]
     accepted = np.int64(0)
     k[K_LAST_ROW] = -1           # a new DMA chain: nothing in the row buffer yet
@@ -216,12 +228,22 @@ def _spike_keys(spiked, keys, colour, out):
 # ---------------------------------------------------------------------------
 
 @njit(cache=True)
-def _neuron_record(t, rec, spiked, var_src, var_rate, var_count, var_inc, var_nrec, var_idx,
-                   var_buf, bf_rate, bf_count, bf_inc, bf_nrec, bf_idx, bf_buf, bf_nwords):
+def _neuron_record(t, rec, spiked, var_meta, var_idx, var_buf, bf_meta, bf_idx, bf_buf):
     """``neuron_recording_setup_for_next_recording`` + ``neuron_recording_record(t)``.
 
+    ``var_meta`` rows: source row, rate, count, increment, n_recording of each matrix
+    variable; ``bf_meta``: rate, count, increment, n_recording, n_words of the spikes.
     Returns a bitmask: bit j = matrix variable j committed, bit n_vars = spikes committed.
     """
+    var_src = var_meta[0]
+    var_rate = var_meta[1]
+    var_count = var_meta[2]
+    var_inc = var_meta[3]
+    var_nrec = var_meta[4]
+    bf_rate = bf_meta[0:1]
+    bf_count = bf_meta[1:2]
+    bf_inc = bf_meta[2:3]
+    bf_nwords = bf_meta[4:5]
     mask = 0
     n = spiked.shape[0]
     for j in range(var_src.shape[0]):
@@ -399,6 +421,22 @@ class RecordingChannels:
             self.missing.append(False)
             self.data.append(data)
             self._write_header(i)
+        # the per-tick appends go straight to the SDRAM pages when the header and the
+        # buffer are plain SDRAM (no device mapped over them): the same bytes as
+        # Memory.write, without its address walk
+        hdr = self._sdram_offset(self.addr, 4 + 12 * len(chans))
+        self._fast = [None if hdr is None or not sp else self._sdram_offset(d, sp)
+                      for d, sp in zip(self.data, self.space)]
+        self._size_off = [None if hdr is None else hdr + 8 + 12 * i for i in range(len(chans))]
+
+    def _sdram_offset(self, addr, n):
+        try:
+            segs = list(self.mem._segments(addr, n))
+        except (MemoryFault, AttributeError):
+            return None
+        if len(segs) == 1 and segs[0][0] == "sdram":
+            return segs[0][2]
+        return None
 
     def enabled(self, i) -> bool:
         return i < len(self.space) and self.space[i] > 0
@@ -418,10 +456,17 @@ class RecordingChannels:
                 self.missing[i] = True
                 self._write_header(i)
             return False
-        self.mem.write(self.data[i] + self.size[i], payload)
-        self.size[i] += n
-        self.mem.write_word(self.addr + 8 + 12 * i,
-                            (self.size[i] & 0x7FFFFFFF) | (int(self.missing[i]) << 31))
+        size = self.size[i] + n
+        word = (size & 0x7FFFFFFF) | (int(self.missing[i]) << 31)
+        off = self._fast[i]
+        if off is not None:
+            write = self.mem._sdram_write
+            write(off + self.size[i], payload)
+            write(self._size_off[i], word.to_bytes(4, "little"))
+        else:
+            self.mem.write(self.data[i] + self.size[i], payload)
+            self.mem.write_word(self.addr + 8 + 12 * i, word)
+        self.size[i] = size
         return True
 
 
@@ -601,17 +646,15 @@ class NeuronCore(RecordingKernel):
             if pt.addr_valid[j]:
                 key = (int(pt.addr_offset[j]), int(pt.addr_row_length[j]), int(al_nrows[j]))
                 al_base[j] = blocks[key]
-        self.pt_key = pt.key.astype(np.int64)
-        self.pt_mask = pt.mask.astype(np.int64)
-        self.pt_start = pt.start.astype(np.int64)
-        self.pt_count = pt.count.astype(np.int64)
-        self.pt_ncb = pt.n_colour_bits.astype(np.int64)
-        self.pt_core_mask = pt.core_mask.astype(np.int64)
-        self.pt_shift = pt.mask_shift.astype(np.int64)
-        self.pt_nn = pt.n_neurons.astype(np.int64)
-        self.al_valid = pt.addr_valid.astype(np.bool_)
-        self.al_base = al_base
-        self.al_nrows = al_nrows
+        # one array per table (one numba argument each), the names are views of its rows
+        self.pt = np.array([pt.key, pt.mask, pt.start, pt.count, pt.n_colour_bits,
+                            pt.core_mask, pt.mask_shift, pt.n_neurons],
+                           dtype=np.int64).reshape(8, len(pt.key))
+        (self.pt_key, self.pt_mask, self.pt_start, self.pt_count, self.pt_ncb,
+         self.pt_core_mask, self.pt_shift, self.pt_nn) = self.pt
+        self.al = np.array([pt.addr_valid.astype(bool), al_base, al_nrows],
+                           dtype=np.int64).reshape(3, n_items)
+        self.al_valid, self.al_base, self.al_nrows = self.al
         self.row_off = row_off
         self.row_words = row_words
         self.n_rows = n_rows_total
@@ -620,20 +663,23 @@ class NeuronCore(RecordingKernel):
         mvars, bvars = rd.parse(R.NEURON_RECORDING, L.parse_neuron_recording, n,
                                 len(self.rec_rows))
         nv = len(mvars)
-        self.var_src = np.array(self.rec_rows[:nv], dtype=np.int64)
-        self.var_rate = np.array([v.rate for v in mvars], dtype=np.int64)
-        self.var_inc = (self.var_rate != 0).astype(np.int64)
-        self.var_count = np.where(self.var_rate != 0, self.var_rate, 2).astype(np.int64)
-        self.var_nrec = np.array([v.n_recording for v in mvars], dtype=np.int64)
+        # the per-variable words live in one array (one numba argument), the names are views
+        self.var_meta = np.zeros((5, nv), dtype=np.int64)
+        self.var_src, self.var_rate, self.var_count, self.var_inc, self.var_nrec = self.var_meta
+        self.var_src[:] = self.rec_rows[:nv]
+        self.var_rate[:] = [v.rate for v in mvars]
+        self.var_inc[:] = self.var_rate != 0
+        self.var_count[:] = np.where(self.var_rate != 0, self.var_rate, 2)
+        self.var_nrec[:] = [v.n_recording for v in mvars]
         self.var_idx = np.array([v.indices for v in mvars], dtype=np.int64).reshape(nv, n)
         self.var_buf = np.zeros((nv, 2 + n), dtype=np.int32)
         b = bvars[0]
-        self.bf_rate = np.array([b.rate], dtype=np.int64)
-        self.bf_inc = np.array([int(b.rate != 0)], dtype=np.int64)
-        self.bf_count = np.array([b.rate if b.rate else 2], dtype=np.int64)
-        self.bf_nrec = np.array([b.n_recording], dtype=np.int64)
+        self.bf_meta = np.array([b.rate, b.rate if b.rate else 2, int(b.rate != 0),
+                                 b.n_recording, L.bit_field_words(b.n_recording + 1)],
+                                dtype=np.int64)
+        self.bf_rate, self.bf_count, self.bf_inc, self.bf_nrec, self.bf_nwords = (
+            self.bf_meta[i:i + 1] for i in range(5))
         self.bf_idx = b.indices.astype(np.int64)
-        self.bf_nwords = np.array([L.bit_field_words(b.n_recording + 1)], dtype=np.int64)
         self.bf_buf = np.zeros(1 + int(self.bf_nwords[0]), dtype=np.uint32)
         self.bf_rec_words = 1 + L.bit_field_words(b.n_recording)
         # channels: matrix vars, spikes, then sPyNNaker's packets-per-timestep if reserved
@@ -657,10 +703,8 @@ class NeuronCore(RecordingKernel):
             m = _spike_keys(self.spiked, self.keys, t & self.colour_mask, self.send_buf)
             out.send(self.send_buf[:m].copy())
             k[K_SENT] += m
-        self._pending = _neuron_record(
-            t, self.rec, self.spiked, self.var_src, self.var_rate, self.var_count,
-            self.var_inc, self.var_nrec, self.var_idx, self.var_buf, self.bf_rate,
-            self.bf_count, self.bf_inc, self.bf_nrec, self.bf_idx, self.bf_buf, self.bf_nwords)
+        self._pending = _neuron_record(t, self.rec, self.spiked, self.var_meta, self.var_idx,
+                                       self.var_buf, self.bf_meta, self.bf_idx, self.bf_buf)
         self.tick_done(t)
 
     def receive(self, t, keys, payloads, has_payload):
@@ -668,9 +712,7 @@ class NeuronCore(RecordingKernel):
         if keys.size == 0:
             return
         _receive(np.int64(t), keys, np.asarray(payloads, dtype=np.uint32),
-                 np.asarray(has_payload, dtype=np.uint8), self.pt_key, self.pt_mask,
-                 self.pt_start, self.pt_count, self.pt_ncb, self.pt_core_mask, self.pt_shift,
-                 self.pt_nn, self.al_valid, self.al_base, self.al_nrows, self.row_off,
+                 np.asarray(has_payload, dtype=np.uint8), self.pt, self.al, self.row_off,
                  self.row_words, self.ring, self.cf, self.k)
 
     def _commit(self):
