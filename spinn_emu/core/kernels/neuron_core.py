@@ -33,6 +33,8 @@ Modelling choices (see also docs/regions.md):
 """
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 from numba import njit
 
@@ -113,7 +115,7 @@ def _process_row(t, colour, colour_mask, r, row_off, row_words, ring, cf, k):
     b = row_off[r + 1]
     k[K_PRE_SYN] += b - a
     for j in range(a, b):
-        w = row_words[j]
+        w = np.int64(row_words[j])
         d = w & dms
         if d != 0 and d <= colour_delay_shifted:
             k[K_SKIPPED] += 1
@@ -429,6 +431,17 @@ class RecordingChannels:
                       for d, sp in zip(self.data, self.space)]
         self._size_off = [None if hdr is None else hdr + 8 + 12 * i for i in range(len(chans))]
 
+    def _put(self, off, data):
+        """Memory._sdram_write(off, data), for the usual case in one line: a write
+        within one page that is already held as bytes."""
+        o = off & 0xFFF
+        if o + len(data) <= 0x1000:
+            page = self.mem._pages.get(off >> 12)
+            if page.__class__ is bytearray:
+                page[o:o + len(data)] = data
+                return
+        self.mem._sdram_write(off, data)
+
     def _sdram_offset(self, addr, n):
         try:
             segs = list(self.mem._segments(addr, n))
@@ -460,9 +473,8 @@ class RecordingChannels:
         word = (size & 0x7FFFFFFF) | (int(self.missing[i]) << 31)
         off = self._fast[i]
         if off is not None:
-            write = self.mem._sdram_write
-            write(off + self.size[i], payload)
-            write(self._size_off[i], word.to_bytes(4, "little"))
+            self._put(off + self.size[i], payload)
+            self._put(self._size_off[i], word.to_bytes(4, "little"))
         else:
             self.mem.write(self.data[i] + self.size[i], payload)
             self.mem.write_word(self.addr + 8 + 12 * i, word)
@@ -567,6 +579,7 @@ class NeuronCore(RecordingKernel):
         self.rec = self.neurons.new_record()
         self.spiked = self.neurons.new_spiked()
         self.send_buf = np.zeros(n * max(1, self.neurons.n_steps), dtype=np.uint32)
+        self._warm_up()
         self._initialised = True
         rates = "/".join(str(int(r)) for r in self.var_rate) + f"/{int(self.bf_rate[0])}"
         core.log(f"{self.name}: {n} neurons (peak {self.n_peak}), {sp.n_synapse_types} "
@@ -576,6 +589,26 @@ class NeuronCore(RecordingKernel):
                  f"key {'0x%08x' % int(self.keys[0]) if self.has_key else 'none'}, "
                  f"recording {'/'.join(self.recordables[:self.var_rate.size])}/spikes "
                  f"every {rates} ticks\n")
+
+    def _warm_up(self):
+        """Load the per-tick numba functions now (from numba's cache), not in the first
+        tick: a real-time run must not start tens of ms late. They run on copies."""
+        saved = self.neurons, self.rec, self.spiked
+        try:
+            self.neurons = copy.deepcopy(saved[0])
+            self.rec, self.spiked = saved[1].copy(), saved[2].copy()
+            ring = self.ring.copy()
+            self._model_tick(ring[:self.slot_len])
+            if self.has_key:
+                _spike_keys(self.spiked, self.keys, 0, self.send_buf.copy())
+            _neuron_record(0, self.rec, self.spiked, self.var_meta.copy(), self.var_idx,
+                           self.var_buf.copy(), self.bf_meta.copy(), self.bf_idx,
+                           self.bf_buf.copy())
+            z = np.zeros(0, dtype=np.uint32)
+            _receive(np.int64(0), z, z, np.zeros(0, dtype=np.uint8), self.pt, self.al,
+                     self.row_off, self.row_words, ring, self.cf, self.k.copy())
+        finally:
+            self.neurons, self.rec, self.spiked = saved
 
     def _load_synapses(self, rd, sp, n):
         pt = rd.parse(R.POPULATION_TABLE, L.parse_pop_table, required=False)
@@ -638,7 +671,7 @@ class NeuronCore(RecordingKernel):
             first += nrows
         row_off = np.zeros(n_rows_total + 1, dtype=np.int64)
         np.cumsum(counts, out=row_off[1:])
-        row_words = np.zeros(int(row_off[-1]), dtype=np.int64)
+        row_words = np.zeros(int(row_off[-1]), dtype=np.uint32)     # the rows' words, compact
         for key in order:
             off, rl, nrows = key
             _copy_rows(mat, off // 4, rl + 3, nrows, row_off, blocks[key], row_words)

@@ -23,6 +23,8 @@ Rate-change packets beyond spinn_common's circular-buffer capacity
 """
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 from numba import njit
 
@@ -129,6 +131,7 @@ class PoissonSourceCore(RecordingKernel):
         self.rate_change_capacity = circular_buffer_capacity(2 * n + 1) // 2
         self.recording = RecordingChannels(core, rd, R.SPIKE_HISTORY, 1)
         rd.pointer(R.PROVENANCE)
+        self._warm_up()
         self._initialised = True
         src = self.model.src
         fast = src[_p.R_IS_FAST] != 0
@@ -138,6 +141,21 @@ class PoissonSourceCore(RecordingKernel):
                  f"key {'0x%08x' % int(self.keys[0]) if self.has_key and n else 'none'}, "
                  f"seed {list(g.seed)}, recording "
                  f"{'on' if self.recording.enabled(0) else 'off'}\n")
+
+    def _warm_up(self):
+        """Load the per-tick numba functions now (from numba's cache), not in the first
+        tick: a real-time run must not start tens of ms late. They run on copies."""
+        m = copy.deepcopy(self.model)
+        counts = self.counts.copy()
+        m.tick(0, counts)
+        if self.n:
+            _p.poisson_live_rate(0, 0, m.src, m.glob, m.seed)
+        if self.has_key:
+            _poisson_packets(counts, self.keys, 0, self.send_keys.copy(),
+                             self.send_payloads.copy())
+        need = 2 + int(counts.max(initial=0)) * self.n_words
+        _poisson_record(0, counts, self.n_words,
+                        np.zeros(max(need, self.rec_buf.size), dtype=np.uint32))
 
     # --- per tick ----------------------------------------------------------------
     def tick(self, t, out):
