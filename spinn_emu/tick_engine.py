@@ -165,8 +165,9 @@ class TickEngine:
     # --- session control -------------------------------------------------------
     def running_cores(self):
         out = []
+        cores = self.chip.cores
         for p in range(1, NUM_CPUS):
-            c = self.chip.cores[p]
+            c = cores[p]
             k = c.kernel
             if k is not None and getattr(k, "lockstep", False) and c.state == CpuState.CPU_STATE_RUN:
                 out.append(c)
@@ -203,10 +204,10 @@ class TickEngine:
             return 0.0
         return max(c.kernel.timer_period_us for c in cores) / 1e6
 
-    def _schedule(self):
+    def _schedule(self, cores=None):
         if not self.in_session or self.in_tick or self._timer is not None:
             return
-        period = self._pacing(self.running_cores())
+        period = self._pacing(self.running_cores() if cores is None else cores)
         if period is None:
             return                     # driven by the neighbours' messages
         if period == 0:
@@ -517,7 +518,8 @@ class TickEngine:
             self._leave_session()
             self._report()
             return
-        if self.running_cores():
-            self._schedule()
+        cores = self.running_cores()
+        if cores:
+            self._schedule(cores)
         elif self.tick in self.msgs or self.tick in self.hellos:
             self.begin_tick()                       # a neighbour has already started it

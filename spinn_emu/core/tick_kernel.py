@@ -30,26 +30,33 @@ class PacketSink:
 
     def __init__(self):
         self.keys = []
-        self.payloads = []
-        self.flags = []
+        self.payloads = []         # per send: the payloads, or None (no payload)
 
     def send(self, keys, payloads=None):
         keys = np.asarray(keys, dtype=np.uint32)
         if keys.size == 0:
             return
         self.keys.append(keys)
-        if payloads is None:
-            self.payloads.append(np.zeros(keys.size, np.uint32))
-            self.flags.append(np.zeros(keys.size, np.uint8))
-        else:
-            self.payloads.append(np.asarray(payloads, dtype=np.uint32))
-            self.flags.append(np.ones(keys.size, np.uint8))
+        self.payloads.append(None if payloads is None else np.asarray(payloads, dtype=np.uint32))
 
     def arrays(self):
+        """(keys, payloads, has_payload) of everything sent, in sending order."""
         if not self.keys:
             return (np.zeros(0, np.uint32), np.zeros(0, np.uint32), np.zeros(0, np.uint8))
-        return (np.concatenate(self.keys), np.concatenate(self.payloads),
-                np.concatenate(self.flags))
+        if len(self.keys) == 1:
+            k = self.keys[0]
+        else:
+            k = np.concatenate(self.keys)
+        pls = np.zeros(k.size, np.uint32)
+        flags = np.zeros(k.size, np.uint8)
+        o = 0
+        for keys, p in zip(self.keys, self.payloads):
+            n = keys.size
+            if p is not None:
+                pls[o:o + n] = p
+                flags[o:o + n] = 1
+            o += n
+        return k, pls, flags
 
 
 class TickKernel:
