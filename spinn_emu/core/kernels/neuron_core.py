@@ -83,7 +83,7 @@ N_CF = 5
 # numba: spike processing
 # ---------------------------------------------------------------------------
 
-@njit(cache=True)
+@njit(cache=True, inline="always")   # no per-spike call (array arguments, refcounts)
 def _find_entry(pt_key, pt_mask, spike):
     """``population_table_position_in_the_master_pop_array``; -1 if no entry matches."""
     imin = 0
@@ -99,7 +99,7 @@ def _find_entry(pt_key, pt_mask, spike):
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")   # no per-spike call (array arguments, refcounts)
 def _process_row(t, colour, colour_mask, r, row_off, row_words, ring, cf, k):
     """``synapses_process_synaptic_row`` + ``process_fixed_synapses`` for row ``r``."""
     colour_delay = ((t & colour_mask) - colour) & colour_mask
@@ -128,7 +128,7 @@ def _process_row(t, colour, colour_mask, r, row_off, row_words, ring, cf, k):
         ring[idx] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")   # no per-spike call (array arguments, refcounts)
 def _process_spike(t, spike, pt_key, pt_mask, pt_start, pt_count, pt_ncb, pt_core_mask,
                    pt_shift, pt_nn, al_valid, al_base, al_nrows, row_off, row_words, ring,
                    cf, k):
