@@ -51,10 +51,11 @@ class RawFrame:
     """A received frame: header fields plus the payload bytes."""
     __slots__ = ("kind", "link", "src_x", "src_y", "dst_x", "dst_y", "hops", "payload")
 
-    def __init__(self, raw):
+    def __init__(self, raw, n=None):
+        """``raw``: the frame's bytes (or a buffer whose first ``n`` bytes are)."""
         (self.kind, self.link, self.src_x, self.src_y, self.dst_x, self.dst_y,
          self.hops) = _FRAME_HDR.unpack_from(raw)
-        self.payload = raw[FRAME_HDR:]
+        self.payload = bytes(raw[FRAME_HDR:n]) if n is not None else raw[FRAME_HDR:]
 
 
 def inbox_path(sock_dir, x, y):
@@ -79,6 +80,8 @@ class Fabric:
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
         self.sent = 0
         self.refused = 0
+        self._rbuf = bytearray(1 << 20)
+        self._rview = memoryview(self._rbuf)
 
     def fileno(self):
         return self.sock.fileno()
@@ -121,9 +124,11 @@ class Fabric:
     def recv(self):
         """-> :class:`RawFrame` (the fields of :data:`Frame`), or None when empty."""
         try:
-            raw = self.sock.recv(1 << 20)
+            # into a buffer kept for it: recv(1 MiB) would allocate (and free) a MiB
+            # per call, a few times per tick
+            n = self.sock.recv_into(self._rbuf)
         except BlockingIOError:
             return None
-        if len(raw) < FRAME_HDR:
+        if n < FRAME_HDR:
             return None
-        return RawFrame(raw)
+        return RawFrame(self._rview, n)
