@@ -65,6 +65,8 @@ import pytest
 
 from host_tools.transport import ScpConnection, ScpError, send_boot_image
 from spinn_emu.consts import ScpCmd, ScpRc
+from spinn_emu.protocol.boot import decode_boot
+from spinn_emu.protocol.errors import ProtocolError
 from tests.conftest import ROOT, new_host
 
 pytestmark = [pytest.mark.board, pytest.mark.slow]
@@ -378,7 +380,9 @@ class BootGuard:
         self.blocks = set()
 
     def filter(self, pkt):
-        if len(pkt) < 18 or pkt[0:2] != b"\x00\x01":
+        try:
+            decode_boot(pkt)          # what the board drops cannot change its boot state
+        except ProtocolError:
             return [pkt]
         op, o1, _, o3 = struct.unpack_from(">IIII", pkt, 2)
         if op == 1:
