@@ -340,6 +340,7 @@ class TickEngine:
             except Exception as e:                         # never lose the chip
                 c.kernel_failed(f"tick {t}: {e!r}")
         self.sent = sink.arrays()
+        self._period = self._pacing(cores)
         self.my_active = any(c.end_tick is None or t + 1 < c.end_tick for c in cores)
         t_routed = _clock()
         self.busy["tick"] += t_routed - t_begin
@@ -374,27 +375,30 @@ class TickEngine:
     def _route_and_send(self):
         keys, pls, flags = self.sent
         me = self.me
-        deltas = self._deltas
-        if len(keys):
-            off, tk, tm, tr = self._board_table()
-            deltas[:] = 0
-            rec, start = mc_board_route(keys, pls, flags, me, self._board_links(), off, tk, tm,
-                                        tr, self.chip.rtr.counters, deltas, MAX_BOARD_HOPS)
-            self.local_rec = rec[start[me]:start[me + 1]]
-        else:
-            rec = start = None
-            self.local_rec = _EMPTY_REC
-        self.phase = "tick"
         hdr = _HDR.pack
         t = self.tick & 0xFFFFFFFF
         act = int(self.my_active)
+        self.phase = "tick"
+        if not len(keys):
+            self.local_rec = _EMPTY_REC
+            empty = hdr(KIND_TICK, me, act, t, 0, 0, 0, 0)
+            for c in list(self._live):
+                self._send(c, empty)
+            return
+        off, tk, tm, tr = self._board_table()
+        deltas = self._deltas
+        deltas[:] = 0
+        rec, start = mc_board_route(keys, pls, flags, me, self._board_links(), off, tk, tm, tr,
+                                    self.chip.rtr.counters, deltas, MAX_BOARD_HOPS)
+        start = start.tolist()
+        ext = deltas.tolist()
+        self.local_rec = rec[start[me]:start[me + 1]]
         for c in list(self._live):
-            if rec is None or start[c] == start[c + 1]:
-                self._send(c, hdr(KIND_TICK, me, act, t, 0, int(deltas[c]) if rec is not None
-                                  else 0, 0, 0))
+            a, b = start[c], start[c + 1]
+            if a == b:
+                self._send(c, hdr(KIND_TICK, me, act, t, 0, ext[c], 0, 0))
             else:
-                a, b = start[c], start[c + 1]
-                self._send(c, hdr(KIND_TICK, me, act, t, 0, int(deltas[c]), b - a, 0)
+                self._send(c, hdr(KIND_TICK, me, act, t, 0, ext[c], b - a, 0)
                            + rec[a:b].tobytes())
 
     def _watchdog(self):
@@ -481,21 +485,22 @@ class TickEngine:
 
     def _finish_tick(self, parts, t_fin):
         t = self.tick
-        box = None
+        starts = None
         if parts:
             rec = parts[0] if len(parts) == 1 and parts[0].flags.writeable else np.concatenate(parts)
-            box = mc_group_deliveries(rec, NUM_CPUS)
+            ok, op, of, starts = mc_group_deliveries(rec, NUM_CPUS)
+            starts = starts.tolist()
         for c in self.cores:
             local = t - c.time_base                 # each core counts its own time from 0
             try:
-                if box is not None:
-                    a, b = box[3][c.p], box[3][c.p + 1]
+                if starts is not None:
+                    a, b = starts[c.p], starts[c.p + 1]
                     if b > a:
-                        c.kernel.receive(local, box[0][a:b], box[1][a:b], box[2][a:b])
+                        c.kernel.receive(local, ok[a:b], op[a:b], of[a:b])
                 c.kernel.end_tick(local)
             except Exception as e:
                 c.kernel_failed(f"tick {t}: {e!r}")
-        period = self._pacing(self.cores)
+        period = self._period
         if period:
             deadline = self.t0 + (t + 1 - self.tick0) * period
             if time.monotonic() > deadline:
