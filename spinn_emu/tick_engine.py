@@ -37,16 +37,24 @@ carrying on.
 Tables: the MC tables are static during a session. The first tick of each
 session starts with a *hello* exchange in which every chip sends every
 neighbour its compacted table (and waits for theirs) before routing. A chip
-whose table changes during a session sends it again (before its next tick
-message) and the others route with it from then on.
+whose table changes sends it again at once (it looks every ``TABLE_POLL_S``
+between ticks, and at the start of each tick, before its tick message) and
+the others route with it from then on.
+
+Links: a datagram inbox holds only a few frames; a message that finds its
+neighbour's inbox full waits (in order) and is retried every ``RETRY_S``; a
+neighbour is taken as dead when sends to it are refused, when it takes no
+frames for ``STALL_TIMEOUT``, or when it sends nothing for that long while
+waited for. Packets routed into a dead chip are lost.
 
 Pacing: a chip with running cores starts tick T at ``t0 + n * period`` (real
 time, ``period`` = the system region's timer period = dt x time_scale_factor,
 the slowest of the chip's cores; a tick finishing late is an overrun, counted
-in the cores' provenance) or at once (fast). A chip that gets a message for
-the tick it is about to run starts it then (a chip without running cores is
-driven that way). Both pacings run the same ticks in the same order, so
-spikes are bit-identical.
+in the cores' provenance; the chip's loop waits in whole milliseconds, so the
+engine wakes a millisecond early and sleeps the rest) or at once (fast). A
+chip that gets a message for the tick it is about to run starts it then (a
+chip without running cores is driven that way). Both pacings run the same
+ticks in the same order, so spikes are bit-identical.
 """
 import gc
 import logging
