@@ -51,7 +51,8 @@ Pacing: a chip with running cores starts tick T at ``t0 + n * period`` (real
 time, ``period`` = the system region's timer period = dt x time_scale_factor,
 the slowest of the chip's cores; a tick finishing late is an overrun, counted
 in the cores' provenance; the chip's loop waits in whole milliseconds, so the
-engine wakes a millisecond early and sleeps the rest) or at once (fast). A
+engine wakes a millisecond early and sleeps the rest, ending the sleep up to
+``EARLY_MAX_S`` early by its usual lateness) or at once (fast). A
 chip that gets a message for the tick it is about to run starts it then (a
 chip without running cores is driven that way). Both pacings run the same
 ticks in the same order, so spikes are bit-identical.
@@ -82,6 +83,7 @@ HDR = _HDR.size                 # 24: the int64 rows after it stay 8-byte aligne
 KIND_TICK = 1                   # then n rows (order, key, payload, cores | flag << 24), int64
 KIND_TABLE = 2                  # then n keys, n masks, n routes (u32): the compacted table
 RETRY_S = 0.0002                # retry a send to a full inbox after this long
+EARLY_MAX_S = 0.0001            # a paced tick starts at most this much before its time
 TABLE_POLL_S = 0.002            # look for a changed MC table this often between ticks
 STALL_TIMEOUT = 2.0             # a neighbour silent this long while waited for is taken as dead
 N_CHIPS = len(C.CHIPS)
@@ -96,6 +98,16 @@ def _board_links():
         for l in C.SPINN3_LINKS.get((x, y), ()):
             nb[c, l] = CHIP_INDEX[C.link_dest(x, y, l)]
     return nb
+
+
+def _fine_timer_slack():
+    """Let this process's sleeps end within a microsecond of their time (Linux's
+    default timer slack, 50 us, is a twentieth of a tick)."""
+    try:
+        import ctypes
+        ctypes.CDLL(None).prctl(29, 1000, 0, 0, 0)          # PR_SET_TIMERSLACK, ns
+    except (OSError, AttributeError):
+        pass
 
 
 class TickEngine:
@@ -130,6 +142,8 @@ class TickEngine:
         self._timer = None
         self._stall = None
         self._frozen = False
+        self._early = 0.0
+        _fine_timer_slack()
         self._backlog = {}            # chip -> payloads waiting for room in its inbox
         self._retry = None
         self._retry_from = 0.0
@@ -231,9 +245,13 @@ class TickEngine:
         self._timer = None
         if not self.in_tick and self.in_session:
             if due is not None:
-                rest = due - time.monotonic()
+                # sleep to the tick's start, less the sleep's usual lateness (a running
+                # estimate, at most EARLY_MAX_S), so that ticks start on time on average
+                rest = due - time.monotonic() - self._early
                 if rest > 0:
                     time.sleep(rest)
+                    late = time.monotonic() - due
+                    self._early = min(EARLY_MAX_S, max(0.0, self._early + 0.1 * late))
             self.begin_tick()
 
     # --- routing tables -----------------------------------------------------------
