@@ -11,6 +11,7 @@ Frame (our fabric's own format, never seen by a host): see :data:`Frame`.
 import os
 import socket
 import struct
+import time
 from enum import IntEnum
 
 from construct import GreedyBytes, Int8ul, Int16ul, Struct
@@ -28,6 +29,7 @@ class FrameKind(IntEnum):
     COUNT = 7          # P2P core-state count request (CMD_COUNT, legacy SIG count)
     COUNT_REPLY = 8
     MC = 9             # multicast packets (the tick engine)
+    PING = 10          # liveness probe: ignored by the receiver
 
 
 Frame = Struct(
@@ -42,6 +44,7 @@ Frame = Struct(
 )
 FRAME_HDR = 8
 MAX_HOPS = 32
+FULL_INBOX_WAIT = 0.2       # s a sender waits for a live neighbour's full inbox
 # The same header precompiled for the per-tick path (tested against Frame).
 _FRAME_HDR = struct.Struct("<BBBBBBH")
 assert _FRAME_HDR.size == FRAME_HDR
@@ -96,13 +99,31 @@ class Fabric:
         nx, ny = self.neighbour[link]
         src = src or self.me
         frame = _FRAME_HDR.pack(kind, (link + 3) % 6, src[0], src[1], dst[0], dst[1], hops) + payload
-        try:
-            self.sock.sendto(frame, self.paths[link])
-        except (ConnectionRefusedError, FileNotFoundError, BlockingIOError, OSError):
-            self.refused += 1
-            return False
+        deadline = None
+        while True:
+            try:
+                self.sock.sendto(frame, self.paths[link])
+                break
+            except BlockingIOError:
+                # the neighbour's inbox is full (Linux queues few datagrams per Unix
+                # socket): it is alive and draining, so wait a little rather than lose
+                # a signal or an SCP message
+                now = time.monotonic()
+                deadline = deadline or now + FULL_INBOX_WAIT
+                if now > deadline:
+                    self.refused += 1
+                    return False
+                time.sleep(0.0002)
+            except OSError:
+                self.refused += 1
+                return False
         self.sent += 1
         return True
+
+    def peer_alive(self, link):
+        """Is the process at the far end of ``link`` still there? A full inbox counts
+        as alive; a refused send (its socket closed: the process died) does not."""
+        return self.try_send(link, FrameKind.PING, b"") >= 0
 
     def try_send(self, link, kind, payload):
         """Like :meth:`send_link` (no P2P fields), but tells a full inbox from a down

@@ -85,7 +85,7 @@ KIND_TABLE = 2                  # then n keys, n masks, n routes (u32): the comp
 RETRY_S = 0.0002                # retry a send to a full inbox after this long
 EARLY_MAX_S = 0.0001            # a paced tick starts at most this much before its time
 TABLE_POLL_S = 0.002            # look for a changed MC table this often between ticks
-STALL_TIMEOUT = 2.0             # a neighbour silent this long while waited for is taken as dead
+STALL_TIMEOUT = 2.0             # a neighbour silent this long is probed: dead, or waited for
 N_CHIPS = len(C.CHIPS)
 CHIP_INDEX = {c: i for i, c in enumerate(C.CHIPS)}
 _EMPTY_REC = np.zeros((0, 4), np.int64)
@@ -328,10 +328,11 @@ class TickEngine:
         if self._backlog:
             if time.monotonic() - self._retry_from > STALL_TIMEOUT:
                 for c in list(self._backlog):
-                    log.info("chip %s: chip %s takes no frames: taken as down", self.chip.me,
-                             C.CHIPS[c])
-                    self._mark_dead(c)
-            else:
+                    if not fab.peer_alive(self.chip_link[c]):
+                        log.info("chip %s: chip %s is gone: its links are down", self.chip.me,
+                                 C.CHIPS[c])
+                        self._mark_dead(c)
+            if self._backlog:
                 self._retry = self.chip.call_later(RETRY_S, self._flush_backlog)
 
     def _poll_table(self):
@@ -436,8 +437,10 @@ class TickEngine:
         if time.monotonic() - self._wait_from > STALL_TIMEOUT:
             got = (self.hellos if self.phase == "hello" else self.msgs).get(self.tick, ())
             for c in list(self._live):
-                if c not in got:
-                    log.info("chip %s: nothing from chip %s for tick %d: taken as down",
+                # a slow neighbour (busy machine) is waited for: lockstep means waiting;
+                # only one whose process is gone is taken as down
+                if c not in got and not self.chip.fabric.peer_alive(self.chip_link[c]):
+                    log.info("chip %s: chip %s is gone (tick %d): its links are down",
                              self.chip.me, C.CHIPS[c], self.tick)
                     self._mark_dead(c)
             if self.phase == "hello":
