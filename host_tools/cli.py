@@ -3,10 +3,9 @@
 Without ``--board HOST`` each command starts a private emulated board and
 stops it afterwards.
 """
-import argparse
+import sys
 
 from spinn_emu.cliutil import OneLineParser
-import sys
 
 from host_tools.board import BoardStartError, board
 from host_tools.transport import ScpConnection, ScpError

@@ -1,8 +1,7 @@
 """``lsm``: the thesis LSM application (not built yet: see the issues)."""
-import argparse
+import sys
 
 from spinn_emu.cliutil import OneLineParser
-import sys
 
 
 def main(argv=None):

@@ -20,7 +20,7 @@ from spinn_emu import consts as C
 from spinn_emu.core.app_core import AppCore
 from spinn_emu.fabric import Fabric, FrameKind, MAX_HOPS
 from spinn_emu.memory import Memory, SarkHeap
-from spinn_emu.protocol.sdp import SdpMessage, decode_sdp, encode_sdp
+from spinn_emu.protocol.sdp import decode_sdp, encode_sdp
 from spinn_emu.protocol.structs import SV_OFF, Sv, VCPU_OFF_APP_ID, VCPU_OFF_CPU_STATE
 from spinn_emu.router.diagnostics import RouterRegisters
 from spinn_emu.router.p2p import P2P_MONITOR, P2P_NONE, build_p2p_table, p2p_lookup, p2p_routes

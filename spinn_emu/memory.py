@@ -17,7 +17,7 @@ import bisect
 
 import numpy as np
 
-from spinn_emu.consts import (RTR_BASE_BUF, SDRAM_BASE_BUF, SDRAM_SIZE, SYSRAM_BASE_BUF,
+from spinn_emu.consts import (SDRAM_BASE_BUF, SDRAM_SIZE, SYSRAM_BASE_BUF,
                               SYSRAM_SIZE)
 
 PAGE = 4096

@@ -4,7 +4,7 @@ board, as raw IPv4 (LINKTYPE_RAW = 101) packets that tshark/wireshark read.
 import struct
 import time
 
-from construct import Int16ub, Int32ub, Int32ul, Int16ul, Int8ub, Bytes, Struct
+from construct import Int16ub, Int32ul, Int16ul, Int8ub, Bytes, Struct
 
 PcapGlobalHeader = Struct(
     "magic" / Int32ul, "version_major" / Int16ul, "version_minor" / Int16ul,

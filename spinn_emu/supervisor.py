@@ -11,7 +11,6 @@ import os
 import select
 import shutil
 import signal
-import sys
 import tempfile
 import time
 

@@ -129,8 +129,6 @@ def board_count(chip, ctx, app_id, app_mask, state):
     for c in others:
         if chip.send_p2p(c, FrameKind.COUNT, payload):
             op["waiting"].add(c)
-    if len(op["waiting"]) == len(others):
-        pass
     missing = len(op["waiting"]) != len(others)
 
     def finish(timed_out=False):

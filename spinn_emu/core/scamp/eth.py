@@ -25,7 +25,7 @@ from spinn_emu.pcap import PcapWriter
 from spinn_emu.protocol.boot import (BOOT_BLOCK_BYTES, BOOT_MAX_BLOCKS, BOOT_SV_LENGTH,
                                      BOOT_SV_OFFSET, BootOp, decode_boot)
 from spinn_emu.protocol.errors import ProtocolError
-from spinn_emu.protocol.sdp import MAX_UDP_SDP, SdpMessage, decode_udp, encode_udp
+from spinn_emu.protocol.sdp import SdpMessage, decode_udp, encode_udp
 
 log = logging.getLogger("spinn_emu.eth")
 RETRY_WINDOW = 3.0
