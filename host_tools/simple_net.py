@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from spinn_emu.consts import CHIPS, ETH_CHIP, NUM_CPUS, SPINN3_LINKS, CpuState, Signal, link_dest
-from spinn_emu.core.aplx import build_image
+from spinn_emu.protocol.aplx import build_image
 from spinn_emu.protocol import sdram_layout as L
 from spinn_emu.protocol.live_io import GathererConfig, InjectorConfig
 from host_tools import controller as ctl

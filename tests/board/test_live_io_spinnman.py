@@ -13,7 +13,7 @@ from spinnman.messages.eieio.data_messages import EIEIODataMessage  # noqa: E402
 from spinnman.utilities.utility_functions import reprogram_tag_to_listener  # noqa: E402
 
 from spinn_emu.consts import CpuState, Signal  # noqa: E402
-from spinn_emu.core.aplx import build_image  # noqa: E402
+from spinn_emu.protocol.aplx import build_image  # noqa: E402
 from spinn_emu.protocol.live_io import GathererConfig, InjectorConfig  # noqa: E402
 from spinn_emu.protocol.sdram_layout import build_system_region  # noqa: E402
 from host_tools import controller as ctl  # noqa: E402

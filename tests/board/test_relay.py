@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from spinn_emu.consts import CpuState, Signal
-from spinn_emu.core.aplx import build_image
+from spinn_emu.protocol.aplx import build_image
 from spinn_emu.protocol import sdram_layout as L
 from host_tools import controller as ctl
 from host_tools.loader import (load_regions, poisson_regions, population_regions, read_channel,
