@@ -1,10 +1,8 @@
 """The lockstep tick engine: every chip of the board runs tick T together.
 
-Per tick T, on every chip (chip-and-kernels §3.4, §6):
-
 Each core sees its own time, counted from 0 at its application's first tick
 (``tick - core.time_base``), as a chip's cores do; the engine's tick is the
-board's.
+board's. Per tick T, on every chip (chip-and-kernels §3.4, §6):
 
 1. each running tick kernel's timer callback, in core order; the packets its
    cores send are collected in that order;
@@ -42,10 +40,11 @@ between ticks, and at the start of each tick, before its tick message) and
 the others route with it from then on.
 
 Links: a datagram inbox holds only a few frames; a message that finds its
-neighbour's inbox full waits (in order) and is retried every ``RETRY_S``; a
-neighbour is taken as dead when sends to it are refused, when it takes no
-frames for ``STALL_TIMEOUT``, or when it sends nothing for that long while
-waited for. Packets routed into a dead chip are lost.
+neighbour's inbox full waits (in order) and is retried every ``RETRY_S``. A
+neighbour is taken as dead only when its process is gone (a send to it is
+refused); one that is silent or takes no frames for ``STALL_TIMEOUT`` is
+probed, and waited for while it lives (lockstep: a slow chip holds the board
+back, as a stalled chip would). Packets routed into a dead chip are lost.
 
 Pacing: a chip with running cores starts tick T at ``t0 + n * period`` (real
 time, ``period`` = the system region's timer period = dt x time_scale_factor,
