@@ -20,9 +20,11 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(PY) -m spinn_emu.demo
 
+# Unit tests first: they compile every numba kernel into .numba_cache, so the
+# board processes of the later tests load them instead of compiling them.
 test: $(STAMP)
 	$(PY) -m spinn_emu golden-check $(GOLDEN)
-	$(PY) -m pytest -q -rs tests
+	$(PY) -m pytest -q -rs tests/spinn_emu tests/board tests/interop
 
 bench: $(STAMP)
 	@echo "make bench: no benchmarks yet (they come with host_tools and lsm_app)"

@@ -9,6 +9,7 @@ from spinn_emu.consts import (ALLOC_TAG_RETRY, SDRAM_SYS, AllocOp, CpuState, Ipt
                               ScpCmd, ScpRc, Signal)
 from spinn_emu.protocol.scp import (alloc_arg1, id_op_mask, iptag_arg1, rtr_arg1, signal_word)
 from spinn_emu.protocol.structs import RouterEntry
+from host_tools.transport import ScpError
 
 # Which signals travel by MC (root chip only) and which by NN (protocols §3.4.7).
 _SIG_NN = {Signal.SIG_INIT, Signal.SIG_PWRDN, Signal.SIG_STOP, Signal.SIG_START, Signal.SIG_EXIT}
@@ -64,10 +65,16 @@ def count_state(conn, app_id, state):
 
 
 def wait_for_state(conn, app_id, state, n, timeout=10.0):
+    """Poll CMD_COUNT until ``n`` cores of ``app_id`` are in ``state``. A board too
+    busy to answer one poll (cores initialising) is polled again until ``timeout``."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        if count_state(conn, app_id, state) >= n:
-            return
+        try:
+            if count_state(conn, app_id, state) >= n:
+                return
+        except ScpError as e:
+            if e.rc is not None:                 # a real refusal, not a busy board
+                raise
         time.sleep(0.05)
     raise TimeoutError(f"{n} cores of app {app_id} did not reach {CpuState(state).name}")
 

@@ -306,6 +306,10 @@ class Chip:
         last_parent_check = 0.0
         while self.running:
             timeout = 0.05
+            if self.fabric.pending:
+                self.fabric.flush()
+                if self.fabric.pending:
+                    timeout = 0.0005            # a neighbour's inbox is full: retry soon
             if self._timers:
                 timeout = max(0.0, min(timeout, self._timers[0][0] - time.monotonic()))
             for key, _ in self.sel.select(timeout):

@@ -11,7 +11,7 @@ Frame (our fabric's own format, never seen by a host): see :data:`Frame`.
 import os
 import socket
 import struct
-import time
+from collections import deque
 from enum import IntEnum
 
 from construct import GreedyBytes, Int8ul, Int16ul, Struct
@@ -44,7 +44,7 @@ Frame = Struct(
 )
 FRAME_HDR = 8
 MAX_HOPS = 32
-FULL_INBOX_WAIT = 0.2       # s a sender waits for a live neighbour's full inbox
+MAX_BACKLOG = 4096          # frames queued per link for a full neighbour inbox
 # The same header precompiled for the per-tick path (tested against Frame).
 _FRAME_HDR = struct.Struct("<BBBBBBH")
 assert _FRAME_HDR.size == FRAME_HDR
@@ -74,6 +74,7 @@ class Fabric:
         self.links = tuple(sorted(links))
         self.neighbour = {l: link_dest(me[0], me[1], l) for l in self.links}
         self.paths = {l: inbox_path(sock_dir, *n) for l, n in self.neighbour.items()}
+        self.backlog = {l: deque() for l in self.links}
         self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
         path = inbox_path(sock_dir, *me)
         if os.path.exists(path):
@@ -99,26 +100,45 @@ class Fabric:
         nx, ny = self.neighbour[link]
         src = src or self.me
         frame = _FRAME_HDR.pack(kind, (link + 3) % 6, src[0], src[1], dst[0], dst[1], hops) + payload
-        deadline = None
-        while True:
-            try:
-                self.sock.sendto(frame, self.paths[link])
-                break
-            except BlockingIOError:
-                # the neighbour's inbox is full (Linux queues few datagrams per Unix
-                # socket): it is alive and draining, so wait a little rather than lose
-                # a signal or an SCP message
-                now = time.monotonic()
-                deadline = deadline or now + FULL_INBOX_WAIT
-                if now > deadline:
-                    self.refused += 1
-                    return False
-                time.sleep(0.0002)
-            except OSError:
+        q = self.backlog[link]
+        if q:                                   # keep the link's order behind queued frames
+            if len(q) >= MAX_BACKLOG:
                 self.refused += 1
                 return False
+            q.append(frame)
+            return True
+        try:
+            self.sock.sendto(frame, self.paths[link])
+        except BlockingIOError:
+            # the neighbour's inbox is full (Linux queues few datagrams per Unix
+            # socket): it is alive and draining; queue the frame, the loop flushes it
+            q.append(frame)
+            return True
+        except OSError:
+            self.refused += 1
+            return False
         self.sent += 1
         return True
+
+    @property
+    def pending(self):
+        """Frames are queued for a full neighbour inbox."""
+        return any(self.backlog.values())
+
+    def flush(self):
+        """Send what the full inboxes can take now, in order (the chip loop calls this)."""
+        for link, q in self.backlog.items():
+            while q:
+                try:
+                    self.sock.sendto(q[0], self.paths[link])
+                except BlockingIOError:
+                    break
+                except OSError:                 # the neighbour died: its frames are lost
+                    self.refused += len(q)
+                    q.clear()
+                    break
+                q.popleft()
+                self.sent += 1
 
     def peer_alive(self, link):
         """Is the process at the far end of ``link`` still there? A full inbox counts
@@ -131,6 +151,10 @@ class Fabric:
         path = self.paths.get(link)
         if path is None:
             return -1
+        if self.backlog[link]:
+            self.flush()
+            if self.backlog[link]:
+                return 0                        # older frames first
         try:
             self.sock.sendto(_FRAME_HDR.pack(kind, (link + 3) % 6, self.me[0], self.me[1],
                                              0, 0, 0) + payload, path)
