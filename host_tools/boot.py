@@ -9,22 +9,28 @@ SC&MP's image, which we do not ship.
 import time
 
 from spinn_emu.consts import BOOT_LED0_SPINN3, ScpCmd
-from spinn_emu.protocol.boot import BOOT_SV_OFFSET
+from spinn_emu.protocol.boot import BOOT_SV_LENGTH, BOOT_SV_OFFSET
+from spinn_emu.protocol.structs import Sv
 from host_tools.transport import ScpConnection, ScpError, send_boot_image
 
 BOOT_IMAGE_BYTES = 28 * 1024
+_SV_FIELDS = [sc.name for sc in Sv.subcons if sc.name]
 
 
 def spinn3_boot_image(now=None):
+    """Our boot image: zeros, with the first 128 bytes of an sv (the Sv codec)
+    at bytes 384..511 holding spinnman's SpiNN-3 boot values (protocols §4.2)."""
     now = int(time.time()) if now is None else now
+    fields = {name: 0 for name in _SV_FIELDS}
+    fields.update(hw_ver=3, p2pb_repeats=4, p2p_sql=4, clk_div=0x33, unix_time=now,
+                  cpu_clk=200, mem_clk=130, forward=0x3F, peek_time=200, led_period=1,
+                  netinit_bc_wait=50, led0=BOOT_LED0_SPINN3, root_chip=1, num_buf=7,
+                  boot_delay=20, sysram_heap=1024, iobuf_size=16384, sdram_bufs=8388608,
+                  sysbuf_size=32768, boot_sig=now, link_en=0x3F, shm_root=bytes(8),
+                  utmp=[0, 0, 0, 0], status_map=bytes(20), p2v_map=bytes(20),
+                  v2p_map=bytes(20), ip_addr=bytes(4))
     img = bytearray(BOOT_IMAGE_BYTES)
-    sv = bytearray(128)
-    sv[0x0A] = 3                                        # hw_ver
-    sv[0x0C:0x0E] = b"\x04\x04"                         # p2pb_repeats, p2p_sql
-    sv[0x0E] = 0x33                                     # clk_div
-    sv[0x1C:0x20] = now.to_bytes(4, "little")           # unix_time
-    sv[0x30:0x34] = BOOT_LED0_SPINN3.to_bytes(4, "little")
-    img[BOOT_SV_OFFSET:BOOT_SV_OFFSET + 128] = sv
+    img[BOOT_SV_OFFSET:BOOT_SV_OFFSET + BOOT_SV_LENGTH] = Sv.build(fields)[:BOOT_SV_LENGTH]
     return bytes(img)
 
 

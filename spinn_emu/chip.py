@@ -146,11 +146,14 @@ class Chip:
         self.mem.write(C.SV_BASE, Sv.build(sv))
 
     def apply_boot_sv(self, boot_bytes):
-        """Take the board-specific values the host put in the boot image (§4.2)."""
-        if len(boot_bytes) >= 0x34:
-            self.mem.write(C.SV_BASE + 0x0A, boot_bytes[0x0A:0x0B])      # hw_ver
-            self.mem.write(C.SV_BASE + 0x1C, boot_bytes[0x1C:0x20])      # unix_time
-            self.mem.write(C.SV_BASE + 0x30, boot_bytes[0x30:0x34])      # led0
+        """Take the board-specific values the host put in the boot image (§4.2):
+        hw_ver, unix_time and led0 of its first 128 sv bytes."""
+        if len(boot_bytes) < 128:
+            return
+        sent = Sv.parse(bytes(boot_bytes[:128]) + bytes(Sv.sizeof() - 128))
+        sv = Sv.parse(self.mem.read(C.SV_BASE, Sv.sizeof()))
+        sv.hw_ver, sv.unix_time, sv.led0 = sent.hw_ver, sent.unix_time, sent.led0
+        self.mem.write(C.SV_BASE, Sv.build(sv))
 
     def _tick_sv_clock(self):
         ms = int((time.monotonic() - self.started) * 1000)
