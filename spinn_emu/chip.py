@@ -45,7 +45,7 @@ class NnOp:
     FFCS = 3        # key = core mask, data = region word
     FFD = 4         # key = address, extra = block
     FFE = 5         # key = pid, data = app_id << 24 | flags << 18
-    BOOT = 6        # extra = the 128 boot bytes of sv
+    BOOT = 6        # extra = f64 ready time (CLOCK_MONOTONIC) + the 128 boot bytes of sv
 
 
 @dataclass
@@ -165,11 +165,14 @@ class Chip:
     def ready(self):
         return self.booted and self.ready_at is not None and time.monotonic() >= self.ready_at
 
-    def boot_now(self, boot_bytes=b"", delay=0.0):
+    def boot_now(self, boot_bytes=b"", ready_at=None):
+        """Booted now; VER reports real coordinates from ``ready_at`` (a
+        CLOCK_MONOTONIC time, shared by the chip processes, so that the whole
+        board becomes ready at the same moment)."""
         if self.booted:
             return
         self.booted = True
-        self.ready_at = time.monotonic() + delay
+        self.ready_at = time.monotonic() if ready_at is None else ready_at
         if boot_bytes:
             self.apply_boot_sv(boot_bytes)
 

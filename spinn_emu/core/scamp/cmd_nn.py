@@ -69,7 +69,9 @@ def nn_rcv(chip, nn):
     from spinn_emu.chip import NnOp
     op = nn.op
     if op == NnOp.BOOT:
-        chip.boot_now(bytes(nn.extra), delay=nn.data / 1000.0)
+        extra = bytes(nn.extra)
+        if len(extra) >= 8:
+            chip.boot_now(extra[8:], struct.unpack("<d", extra[:8])[0])
     elif op == NnOp.SIGNAL:
         extra = bytes(nn.extra)
         signal_app(chip, nn.data, struct.unpack("<d", extra)[0] if len(extra) == 8 else None)

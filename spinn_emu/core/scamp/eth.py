@@ -16,6 +16,7 @@ still in flight.
 """
 import logging
 import socket
+import struct
 import time
 from collections import OrderedDict
 
@@ -119,8 +120,9 @@ class Ethernet:
             sv = image[BOOT_SV_OFFSET:BOOT_SV_OFFSET + BOOT_SV_LENGTH]
             log.info("booted from a %d-byte image", len(image))
             from spinn_emu.chip import NnOp
-            self.chip.boot_now(sv, BOOT_READY_DELAY)
-            self.chip.flood(NnOp.BOOT, data=int(BOOT_READY_DELAY * 1000), extra=sv)
+            ready_at = time.monotonic() + BOOT_READY_DELAY
+            self.chip.boot_now(sv, ready_at)
+            self.chip.flood(NnOp.BOOT, extra=struct.pack("<d", ready_at) + sv)
 
     # --- SDP intake (udp_pkt) -------------------------------------------------------
     def _on_udp(self, sock, rx_port):
