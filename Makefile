@@ -27,7 +27,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q -rs tests/spinn_emu tests/board tests/interop
 
 bench: $(STAMP)
-	@echo "make bench: no benchmarks yet (they come with host_tools and lsm_app)"
+	$(PY) -m spinn_emu.bench
 
 emu: $(STAMP)
 	$(VENV)/bin/spinn_emu boot --board spinn3
