@@ -3,7 +3,6 @@ PYTHON ?= python3.11
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
-GOLDEN ?= ../shared/golden
 
 # Numba's on-disk cache lives in the project, so a second run does not recompile.
 export NUMBA_CACHE_DIR := $(CURDIR)/.numba_cache
@@ -14,17 +13,17 @@ $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "make: $(PYTHON) not found (Python 3.11 is required)"; exit 1; }
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e ".[test]" --config-settings editable_mode=compat
+	$(PY) -m pip install -q -e ".[test,plot]" --config-settings editable_mode=compat
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	$(PY) -m spinn_emu.demo
+	$(PY) -m lsm_app.demo
 
 # Unit tests first: they compile every numba kernel into .numba_cache, so the
 # board processes of the later tests load them instead of compiling them.
 test: $(STAMP)
-	$(PY) -m spinn_emu golden-check $(GOLDEN)
-	$(PY) -m pytest -q -rs tests/spinn_emu tests/board tests/interop
+	$(PY) -m spinn_emu golden-check
+	$(PY) -m pytest -q -rs tests/spinn_emu tests/host_tools tests/board tests/interop
 
 bench: $(STAMP)
 	$(PY) -m spinn_emu.bench

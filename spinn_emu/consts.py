@@ -1,7 +1,7 @@
 """SC&MP enumerations and SpiNN-3 facts.
 
 Names are SC&MP's own (``include/sark.h``, ``scamp/scamp.h``,
-``include/spinnaker.h``); see ../shared/spec/protocols.md for each table.
+``include/spinnaker.h``); see the project spec protocols.md for each table.
 """
 from enum import IntEnum
 

@@ -1,7 +1,8 @@
-"""``spinn_emu golden-check DIR...``: run the golden traces through the chip kernels.
+"""``spinn_emu golden-check [DIR...]``: run the golden traces through the chip kernels.
 
-Every ``*.json`` file under each DIR (recursively) is one case of
-``shared/golden``: IF_curr_exp, IZK_curr_exp or SpikeSourcePoisson.  Each is
+Every ``*.json`` file under each DIR (recursively; default the project's own
+copy, ``tests/golden``) is one golden case: IF_curr_exp, IZK_curr_exp or
+SpikeSourcePoisson (format: ``tests/golden/README.md``).  Each is
 run through the same compiled kernel functions the emulated chip calls
 (:mod:`spinn_emu.core.kernels`), and every output word is compared exactly:
 
@@ -14,7 +15,8 @@ run through the same compiled kernel functions the emulated chip calls
 
 One line per case (``PASS lif/iofs_1p0 (1000 ticks)`` or ``FAIL ...: first
 difference``), then a summary.  Exit status 0 if all pass, 1 if any fails, 2
-on a missing directory, unreadable file or malformed JSON.
+on a missing directory, a directory with no cases, an unreadable file or
+malformed JSON.
 """
 from __future__ import annotations
 
@@ -24,6 +26,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
+
+#: The project's golden set: tests/golden beside the package (a source checkout).
+DEFAULT_DIR = Path(__file__).resolve().parent.parent / "tests" / "golden"
 
 MODEL_LIF = "IF_curr_exp"
 MODEL_IZK = "IZK_curr_exp"
@@ -363,10 +368,12 @@ def main(argv: list[str] | None = None) -> int:
         description="Run the golden traces (IF_curr_exp, IZK_curr_exp, SpikeSourcePoisson) "
                     "through the emulator's fixed-point kernels and compare every output "
                     "word bit-exactly.")
-    parser.add_argument("dirs", nargs="+", metavar="DIR",
+    parser.add_argument("dirs", nargs="*", metavar="DIR",
                         help="directory searched recursively for *.json golden files "
-                             "(or a single .json file)")
+                             f"(or a single .json file); default {DEFAULT_DIR}")
     args = parser.parse_args(argv)
+    if not args.dirs:
+        args.dirs = [str(DEFAULT_DIR)]
 
     files, err = collect(args.dirs)
     if err:

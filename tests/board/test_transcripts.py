@@ -3,7 +3,7 @@
 Each transcript is a list of steps -- send these bytes, expect a reply that
 matches these bytes (with wildcard nibbles where a field legitimately
 varies), expect nothing within T seconds -- written by hand from
-../shared/spec/protocols.md. The format is described in docs/transcripts.md;
+the project spec protocols.md. The format is described in docs/transcripts.md;
 in short::
 
     transcript ver_root

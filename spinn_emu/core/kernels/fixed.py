@@ -3,7 +3,7 @@
 Everything a neuron or Poisson kernel computes on the chip goes through the
 numba functions here.  They reproduce what GCC emits for the ARM968 with the
 ISO TR 18037 fixed-point types (see ``shared/spec/chip-and-kernels.md`` §3.1
-and ``shared/golden/README.md`` §2):
+and ``tests/golden/README.md`` §2):
 
 * ``accum`` (s16.15, ``REAL``) is an int32 word; ``+``/``-`` wrap mod 2**32;
   ``accum * accum`` is the signed 64-bit product shifted right by 15 (a floor)

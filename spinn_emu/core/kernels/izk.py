@@ -2,7 +2,7 @@
 
 Bit-exact with what the chip runs: sPyNNaker 7.x ``neuron_model_izh_impl.h`` compiled by
 an optimising GCC, which re-associates the non-saturating fixed-point products
-(``shared/golden/README.md`` §3).  The one difference from the C source order is
+(``tests/golden/README.md`` §3).  The one difference from the C source order is
 
     beta = ((b*V - U) * (a*h)) * 0.5k        (the C reads (h*(b*V - U))*a * 0.5k)
 

@@ -2,7 +2,7 @@
 
 Bit-exact with sPyNNaker 7.x (``neuron_model_lif_impl.h``, ``neuron_impl_standard.h``,
 ``threshold_type_static.h``, ``synapse_types_exponential_impl.h``); see
-``shared/spec/chip-and-kernels.md`` §3 and ``shared/golden/README.md`` §4.
+``shared/spec/chip-and-kernels.md`` §3 and ``tests/golden/README.md`` §4.
 
 Data layout (struct of arrays over the ``n`` neurons of one core):
 

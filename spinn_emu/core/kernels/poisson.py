@@ -1,6 +1,6 @@
 """SpikeSourcePoisson: sPyNNaker 7.x ``spike_source_poisson.c``, bit-exact.
 
-See ``shared/spec/chip-and-kernels.md`` §5 and ``shared/golden/README.md`` §5.
+See ``shared/spec/chip-and-kernels.md`` §5 and ``tests/golden/README.md`` §5.
 
 * RNG: Marsaglia's KISS64 (``mars_kiss64``), one stream per core shared by all
   sources, state ``seed = uint32[4]`` in the order x, y, z, c.

@@ -1,5 +1,5 @@
 """Unit tests of the fixed-point helpers against the worked examples of
-shared/spec/chip-and-kernels.md §3.3 and shared/golden/README.md §2."""
+shared/spec/chip-and-kernels.md §3.3 and tests/golden/README.md §2."""
 import math
 from statistics import NormalDist
 

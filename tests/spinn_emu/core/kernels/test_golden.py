@@ -14,13 +14,10 @@ from spinn_emu.core.kernels import izk as Z
 from spinn_emu.core.kernels import lif as L
 from spinn_emu.core.kernels import poisson as P
 
-# the repo's sibling ../shared/golden (tests/spinn_emu/core/kernels -> repo root = parents[4])
-GOLDEN = Path(os.environ.get(
-    "SPINN_EMU_GOLDEN",
-    Path(__file__).resolve().parents[4] / ".." / "shared" / "golden")).resolve()
+# the project's own copy, tests/golden (tests/spinn_emu/core/kernels -> tests = parents[3])
+GOLDEN = (Path(__file__).resolve().parents[3] / "golden").resolve()
 FILES = sorted(GOLDEN.rglob("*.json")) if GOLDEN.is_dir() else []
-
-needs_golden = pytest.mark.skipif(not FILES, reason=f"golden traces not found at {GOLDEN}")
+MODELS = ("IF_curr_exp", "IZK_curr_exp", "SpikeSourcePoisson")
 
 
 def _load(rel):
@@ -38,9 +35,31 @@ def _cases(model):
     return out
 
 
+# ----------------------------------------------------- the set is really there
+
+def test_golden_set_is_in_the_repository_and_not_empty():
+    """A missing or emptied golden set must fail, never pass by running nothing."""
+    assert GOLDEN == golden.DEFAULT_DIR
+    assert (GOLDEN / "README.md").is_file(), f"golden README missing under {GOLDEN}"
+    assert len(FILES) >= 17, f"only {len(FILES)} golden cases under {GOLDEN}"
+    for model in MODELS:
+        assert _cases(model), f"no golden case for {model} under {GOLDEN}"
+
+
+def test_golden_check_defaults_to_the_repository_set(capsys):
+    assert golden.main([]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert sum(line.startswith("PASS ") for line in out) == len(FILES)
+
+
+def test_golden_check_refuses_an_empty_set(tmp_path, capsys):
+    (tmp_path / "lif").mkdir()
+    assert golden.main([str(tmp_path)]) == 2
+    assert "no *.json golden files found" in capsys.readouterr().out
+
+
 # ----------------------------------------------------------------- all cases
 
-@needs_golden
 @pytest.mark.parametrize("path", FILES, ids=[golden.case_name(f, GOLDEN) for f in FILES])
 def test_golden_case_bit_exact(path):
     with open(path, encoding="utf-8") as f:
@@ -50,7 +69,6 @@ def test_golden_case_bit_exact(path):
     assert n_ticks == case["n_ticks"]
 
 
-@needs_golden
 def test_golden_check_main(capsys):
     assert golden.main([str(GOLDEN)]) == 0
     out = capsys.readouterr().out.splitlines()
@@ -72,7 +90,6 @@ def test_golden_check_errors(tmp_path, capsys):
 
 # ------------------------------------------------ modified inputs must fail
 
-@needs_golden
 def test_modified_lif_input_changes_result(capsys, tmp_path):
     case = _load("lif/syn_shift3.json")
     bad = copy.deepcopy(case)
@@ -91,7 +108,6 @@ def test_modified_lif_input_changes_result(capsys, tmp_path):
     assert "FAIL lif/x: field constants.r_membrane: got 655361 expected 655360" in out
 
 
-@needs_golden
 def test_izk_source_order_is_not_the_chip_result():
     """The C-source-order variant must not match: the GCC re-association matters."""
     case = _load("izk/rs_i10.json")
@@ -103,7 +119,6 @@ def test_izk_source_order_is_not_the_chip_result():
     assert first.startswith((f"tick {tick - 1} ", f"tick {tick} "))
 
 
-@needs_golden
 def test_modified_poisson_seed_changes_result():
     case = _load("poisson/rate_30hz.json")
     bad = copy.deepcopy(case)
@@ -157,7 +172,6 @@ def _run_core(model, cases, n_peak):
         assert spikes[i] == c["outputs"]["spike_ticks"], f"neuron {i} ({c['case']})"
 
 
-@needs_golden
 @pytest.mark.parametrize("model,name", [("lif", L), ("izk", Z)])
 def test_many_neurons_per_core_match_golden(model, name):
     cases = [d for _, d in _cases("IF_curr_exp" if model == "lif" else "IZK_curr_exp")]
@@ -172,7 +186,6 @@ def test_many_neurons_per_core_match_golden(model, name):
 
 # ----------------------------------------------------------- host encoding
 
-@needs_golden
 def test_host_encoders_reproduce_golden_words():
     for _, d in _cases("IF_curr_exp"):
         assert L.lif_host_words([d["params"]]) == d["host_param_words"], d["case"]

@@ -4,7 +4,8 @@
 2. map the thesis-sized reservoir (2000 LIF neurons, p = 0.05, 10 Poisson
    inputs; lsm_app.reservoir) onto its cores, load it over SCP, run 1000
    ticks, read the spike recordings and the cores' provenance back;
-3. print a summary and write a spike raster to out/raster.png.
+3. print a summary and write out/raster.png: the spike raster (time in ms,
+   neuron index, E and I coloured) above the population rate histogram.
 
 The closed-loop LSM with the simulated arm replaces step 2 when lsm_app is
 built (its issue); the demo shows what exists today.
@@ -14,9 +15,9 @@ import sys
 import time
 
 from spinn_emu.consts import CpuState
-from spinn_emu.png import raster, write_png
 from spinn_emu.protocol import sdram_layout as L
 from host_tools import controller as ctl
+from host_tools import plotting
 from host_tools import simple_net as sn
 from host_tools.board import private_emulator
 from host_tools.boot import boot
@@ -25,6 +26,7 @@ from host_tools.transport import ScpConnection
 from lsm_app.reservoir import lsm_network
 
 TICKS = 1000
+RASTER = "out/raster.png"
 APP = 30
 
 
@@ -60,9 +62,12 @@ def main():
     say(f"synaptic events processed: {sum(p['n_pre_synaptic_events'] for p in prov)}, "
         f"ring-buffer saturations: {sum(p['n_saturations'] for p in prov)}")
     os.makedirs("out", exist_ok=True)
-    spikes = exc + [(t, i + ne) for t, i in inh]
-    write_png("out/raster.png", raster(spikes, ne + ni, TICKS))
-    say("wrote out/raster.png (time across, neurons down; inhibitory at the bottom)")
+    n_in = m.pops["inp"].size
+    title = (f"Thesis reservoir on the emulated SpiNN-3: {ne} exc + {ni} inh LIF, p = 0.05, "
+             f"{n_in} Poisson inputs\n{TICKS} ticks of 1 ms, fast pacing, seed 1")
+    plotting.save(plotting.raster([("exc", ne, exc), ("inh", ni, inh)], TICKS, title=title),
+                  RASTER)
+    say(f"wrote {RASTER} (spike raster and population rates)")
     say(f"done in {time.monotonic() - t_start:.1f} s; the closed-loop LSM is still to come")
     return 0
 
