@@ -3,8 +3,6 @@ into a chip Memory behind a pointer table and vcpu user0, run the way the tick e
 drives them (tick, route, receive, end_tick), checked against the bit-exact kernels
 driven directly and against the golden traces."""
 import json
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,6 +17,7 @@ from spinn_emu.core.kernels.fixed import decay_s1615
 from spinn_emu.core.kernels.neuron_core import IzkNeuronCore, LifNeuronCore
 from spinn_emu.core.tick_kernel import PacketSink
 from spinn_emu.memory import Memory, SarkHeap
+from spinn_emu.golden import DEFAULT_DIR as GOLDEN     # the project's own set, tests/golden
 from spinn_emu.protocol import sdram_layout as L
 
 R = L.PopulationRegion
@@ -29,15 +28,14 @@ SRC = 0x00020000            # a remote source population
 MASK = 0xFFFF0000
 ALL = {"v": 1, "gsyn_exc": 1, "gsyn_inh": 1, "spikes": 1}
 
-GOLDEN = Path(os.environ.get(
-    "SPINN_EMU_GOLDEN",
-    Path(__file__).resolve().parents[4] / ".." / "shared" / "golden")).resolve()
 
 
 class FakeChip:
     def __init__(self):
         self.mem = Memory()
         self.sdram_heap = SarkHeap(self.mem, SDRAM_BASE_USER, SDRAM_SYS)
+        # the block BASE's regions lie in, allocated as a host would (app 0)
+        assert self.sdram_heap.alloc(BASE + 0x1000000 - SDRAM_BASE_USER, 0)
 
 
 class FakeCore:
@@ -440,8 +438,7 @@ def test_system_region_sets_the_timing_contract():
 
 def _golden(rel):
     path = GOLDEN / rel
-    if not path.is_file():
-        pytest.skip(f"golden trace {path} not found")
+    assert path.is_file(), f"golden trace {path} is missing"
     with open(path, encoding="utf-8") as f:
         return json.load(f)
 

@@ -2,8 +2,6 @@
 for the same seed (and to the golden traces), one payload packet per spiking source,
 [time, n_buffers, bitfields] records, live rate changes, refusals."""
 import json
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,20 +14,20 @@ from spinn_emu.core.kernels.fixed import s1615
 from spinn_emu.core.kernels.poisson_core import PoissonSourceCore
 from spinn_emu.core.tick_kernel import PacketSink
 from spinn_emu.memory import Memory, SarkHeap
+from spinn_emu.golden import DEFAULT_DIR as GOLDEN     # the project's own set, tests/golden
 from spinn_emu.protocol import sdram_layout as L
 
 R = L.PoissonRegion
 BASE = 0x61000000
 KEY = 0x00040000
-GOLDEN = Path(os.environ.get(
-    "SPINN_EMU_GOLDEN",
-    Path(__file__).resolve().parents[4] / ".." / "shared" / "golden")).resolve()
 
 
 class FakeChip:
     def __init__(self):
         self.mem = Memory()
         self.sdram_heap = SarkHeap(self.mem, SDRAM_BASE_USER, SDRAM_SYS)
+        # the block BASE's regions lie in, allocated as a host would (app 0)
+        assert self.sdram_heap.alloc(BASE + 0x1000000 - SDRAM_BASE_USER, 0)
 
 
 class FakeCore:
@@ -134,9 +132,8 @@ def test_counts_packets_and_records_equal_poisson_tick(expander):
 
 
 def test_golden_traces_through_the_regions():
-    files = sorted((GOLDEN / "poisson").glob("*.json")) if GOLDEN.is_dir() else []
-    if not files:
-        pytest.skip(f"golden Poisson traces not found under {GOLDEN}")
+    files = sorted((GOLDEN / "poisson").glob("*.json"))
+    assert files, f"no golden Poisson traces under {GOLDEN}"
     for f in files:
         case = json.loads(f.read_text())
         inp = case["inputs"]
