@@ -10,15 +10,31 @@ Two copies exist, as on a chip (chip-and-kernels §2.2, protocols §3.4.6):
   allocator's block list
   (``sark_alloc.c``: rtr_alloc_id / rtr_free / rtr_free_id / rtr_alloc_max).
 """
+import logging
+
 import numpy as np
 
 from spinn_emu.consts import MC_TABLE_SIZE, RTR_ALLOC_FIRST
+
+log = logging.getLogger("spinn_emu.router")
 
 RTR_ALLOC_LAST = MC_TABLE_SIZE          # 1024
 FREE_KEY = 0xFFFFFFFF                   # rtr_mc_clear: never matches
 FREE_MASK = 0x00000000
 FREE_ROUTE = 0xFF000000
 _APP_FREE_MASK = 0xE0FF                 # rtr_free_id's FREE_MASK
+
+def _step(blk, nxt, chain):
+    """The next block of a walk along ``chain`` ("next" or "free") of the rtr_copy,
+    which a host may have overwritten (it is SysRAM-heap memory): a link that does
+    not lead forward to an entry of the table ends the walk (0) with a logged
+    error, so no walk can loop (SARK's own would; the chip's watchdog saves it)."""
+    if nxt == 0 or blk < nxt <= RTR_ALLOC_LAST:
+        return nxt
+    log.error("router allocator: rtr_copy[%d].%s = %d is not a later entry (the copy "
+              "was overwritten): walk ended", blk, chain, nxt)
+    return 0
+
 
 RTR_ENTRY_DTYPE = np.dtype([("next", "<u2"), ("free", "<u2"), ("route", "<u4"),
                             ("key", "<u4"), ("mask", "<u4")])
@@ -80,12 +96,12 @@ class McTable:
         if size == 0:
             return 0
         nxt_f, free_f = self.copy["next"], self.copy["free"]
-        prev, blk = 0, self.rtr_free
+        prev, blk = 0, _step(0, self.rtr_free, "free")
         while blk != 0:
-            nxt = int(nxt_f[blk])
+            nxt = _step(blk, int(nxt_f[blk]), "next")
             new = blk + size
-            if new > nxt:
-                prev, blk = blk, int(free_f[blk])
+            if nxt == 0 or new > nxt:
+                prev, blk = blk, _step(blk, int(free_f[blk]), "free")
                 continue
             if new < nxt:
                 nxt_f[new] = nxt
@@ -112,11 +128,13 @@ class McTable:
         nxt_f, free_f = self.copy["next"], self.copy["free"]
         if clear:
             self.clear(entry, int(nxt_f[entry]) - entry)
-        prev, nxt = 0, self.rtr_free
+        prev, nxt = 0, _step(0, self.rtr_free, "free")
         while nxt != 0:
             if entry < nxt:
                 break
-            prev, nxt = nxt, int(free_f[nxt])
+            prev, nxt = nxt, _step(nxt, int(free_f[nxt]), "free")
+        if prev == entry:
+            return                                  # already free
         free_f[entry] = nxt
         if prev:
             free_f[prev] = entry
@@ -134,19 +152,20 @@ class McTable:
         nxt_f, free_f = self.copy["next"], self.copy["free"]
         want = (app_id & 0xFF) | 0x8000
         blk, count = RTR_ALLOC_FIRST, 0
-        while nxt_f[blk] != 0:
+        while blk != 0 and _step(blk, int(nxt_f[blk]), "next") != 0:
             if int(free_f[blk]) & _APP_FREE_MASK == want:
                 self.free(blk, clear)
                 count += 1
-            blk = int(nxt_f[blk])
+            blk = _step(blk, int(nxt_f[blk]), "next")
         return count
 
     def max_free(self):
         """rtr_alloc_max: the largest free block (1023 when empty)."""
         nxt_f, free_f = self.copy["next"], self.copy["free"]
-        best, blk = 0, self.rtr_free
+        best, blk = 0, _step(0, self.rtr_free, "free")
         while blk != 0:
-            if nxt_f[blk] != 0:
-                best = max(best, int(nxt_f[blk]) - blk)
-            blk = int(free_f[blk])
+            nxt = _step(blk, int(nxt_f[blk]), "next")
+            if nxt != 0:
+                best = max(best, nxt - blk)
+            blk = _step(blk, int(free_f[blk]), "free")
         return best

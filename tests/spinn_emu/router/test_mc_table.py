@@ -134,3 +134,44 @@ def test_free_id_counts_blocks_of_one_app():
     assert not t.is_allocated(blocks[0])
     assert t.free_id(8, 0) == 1
     assert t.max_free() == 1023
+
+
+# --- a host may overwrite the copy (it lies in the system heap): walks stay bounded ---
+
+def test_walks_end_at_a_self_linked_free_entry(caplog):
+    """Issue 12 defect 2: the half-word written at rtr_copy + 18 (entry 1's free link
+    = 1) sent rtr_alloc_max round for ever; every walk now ends with an error logged."""
+    t = McTable()
+    t.copy["free"][1] = 1
+    assert t.max_free() == 1023                    # the block at 1 is still seen
+    assert t.alloc(2000, 3) == 0                   # too big: walks the whole list, ends
+    assert t.alloc(4, 3) == 1
+    t.free(1, 1)
+    assert t.free_id(3, 1) == 0
+    assert "rtr_copy[1].free = 1 is not a later entry" in caplog.text
+
+
+@pytest.mark.parametrize("field, value", [("next", 1), ("next", 0xFFFF), ("free", 0xFFFF),
+                                          ("next", 0)])
+def test_walks_end_at_any_overwritten_link(field, value):
+    t = McTable()
+    a = t.alloc(5, 2)
+    t.alloc(7, 3)
+    t.free(a, 1)
+    for e in (1, a, a + 5, 1024):
+        if e < len(t.copy):
+            t.copy[field][e] = value
+    t.max_free()
+    t.alloc(3, 4)
+    t.free_id(3, 1)
+    t.free(a, 1)
+
+
+def test_double_free_does_not_link_an_entry_to_itself():
+    t = McTable()
+    a = t.alloc(5, 2)
+    t.alloc(5, 2)
+    t.free(a, 1)
+    t.free(a, 1)
+    assert int(t.copy["free"][a]) != a
+    assert t.max_free() == 1024 - 11                # [1, 6) free, [6, 11) app 2, [11, 1024) free
