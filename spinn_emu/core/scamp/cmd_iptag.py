@@ -53,8 +53,8 @@ def _set(chip, req, ctx, tag, flags, timeout, dest_port_cpu):
         else:
             entry.ip = ip
     old = chip.iptags.tags[tag]
-    if old.reverse and chip.eth is not None and not reverse:
-        chip.eth.close_reverse(tag)
+    if old.reverse and chip.eth is not None and not (reverse and old.rx_port == entry.rx_port):
+        chip.eth.close_reverse(tag)             # its old port, unless another tag shares it
     chip.iptags.tags[tag] = entry
     return ok(tag)
 
