@@ -301,6 +301,15 @@ class SarkHeap:
             return None
         return self.next[blk] - blk - 8
 
+    def holds(self, addr, n):
+        """Do the ``n`` bytes at ``addr`` lie inside one allocated block?"""
+        starts = sorted(self.owner)
+        i = bisect.bisect_right(starts, addr - 8) - 1
+        if i < 0:
+            return False
+        blk = starts[i]
+        return blk + 8 <= addr and addr + n <= self.next[blk]
+
     def free(self, ptr):
         """sark_xfree; False if ``ptr`` is not an allocated block."""
         blk = ptr - 8

@@ -25,6 +25,18 @@ from spinn_emu.memory import MemoryFault
 from spinn_emu.protocol.errors import ProtocolError
 
 
+def check_output(core, addr, n, what):
+    """Memory a core writes (recording channels, provenance) must lie in an allocated
+    block of its chip's SDRAM heap: a host that points it elsewhere (SysRAM, the
+    router, SC&MP's own structures) gets RTE with the reason, not that memory
+    overwritten."""
+    heap = getattr(core.chip, "sdram_heap", None)
+    if n and heap is not None and not heap.holds(addr, n):
+        from spinn_emu.core.app_core import KernelError
+        raise KernelError(f"{what} at 0x{addr:08x} ({n} bytes) is not in an allocated "
+                          f"SDRAM block")
+
+
 class PacketSink:
     """Collects the multicast packets sent by local cores during one tick."""
 
@@ -117,6 +129,14 @@ class TickKernel:
         self.run_ticks = cfg.run_ticks or None
         self.fast = cfg.pacing == PACING_FAST
         return cfg
+
+    def check_output(self, addr, n, what):
+        check_output(self.core, addr, n, what)
+
+    def check_output_region(self, rid, what=None):
+        desc = self.region_table()[rid]
+        if desc.used:
+            self.check_output(desc.pointer, desc.size, what or f"output region {rid}")
 
     def write_provenance(self, rid, words):
         """Write provenance words into region ``rid`` (as far as it is long)."""

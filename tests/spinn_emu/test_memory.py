@@ -367,3 +367,16 @@ def test_sysram_heap_max_free(mem):
     h = SarkHeap(mem, base, top)
     assert h.max_free() == top - base - 32
     assert mem.read(0xF5000100 + 4096, 4) == struct.pack("<I", base + 16)
+
+
+def test_holds_only_inside_one_allocated_block(heap):
+    a = heap.alloc(100, 1)
+    b = heap.alloc(64, 2)
+    assert heap.holds(a, 100) and heap.holds(a + 96, 4) and heap.holds(b, 64)
+    assert not heap.holds(a - 8, 8)                 # the block header
+    assert not heap.holds(a, 101)                   # runs into b's header
+    assert not heap.holds(a + 50, 100)
+    assert not heap.holds(b + 64, 4)                # the free space after b
+    heap.free(a)
+    assert not heap.holds(a, 4)
+    assert not heap.holds(0xE5007880, 4)

@@ -26,6 +26,7 @@ class LivePacketGatherer(TickKernel):
     def initialise(self):
         self.load_system_region(GATHERER_SYSTEM_REGION)
         self.cfg = self.parse_region(GATHERER_CONFIG_REGION, parse_gatherer_config)
+        self.check_output_region(GATHERER_PROVENANCE_REGION, "provenance region")
         self.keys, self.pls = [], []
         self.n_events = self.n_packets = self.dropped = 0
         c = self.cfg

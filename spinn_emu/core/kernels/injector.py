@@ -23,6 +23,7 @@ class SpikeInjector(TickKernel):
     def initialise(self):
         self.load_system_region(INJECTOR_SYSTEM_REGION)
         self.cfg = self.parse_region(INJECTOR_CONFIG_REGION, parse_injector_config)
+        self.check_output_region(INJECTOR_PROVENANCE_REGION, "provenance region")
         self.pending = []                 # [(due tick or None, key, payload or None)]
         self.received = self.sent = self.late = self.bad = self.overflow = 0
         self.now = None

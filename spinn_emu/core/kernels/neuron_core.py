@@ -39,6 +39,7 @@ import numpy as np
 from numba import njit
 
 from spinn_emu.core.app_core import KernelError
+from spinn_emu.core.tick_kernel import check_output
 from spinn_emu.memory import MemoryFault
 from spinn_emu.protocol import sdram_layout as L
 from spinn_emu.protocol.errors import ProtocolError
@@ -406,6 +407,7 @@ class RecordingChannels:
         self.mem = reader.mem
         self.addr = reader.pointer(rid)
         chans = reader.parse(rid, L.parse_recording_header)
+        check_output(core, self.addr, 4 + 12 * len(chans), reader.label(rid))
         if len(chans) < n_needed:
             raise KernelError(f"{reader.label(rid)}: {len(chans)} recording channels, "
                               f"{n_needed} needed")
@@ -418,6 +420,8 @@ class RecordingChannels:
                 if not data:
                     raise KernelError(f"could not allocate recording channel {i} of "
                                       f"{ch.space} bytes")
+            if ch.space:
+                check_output(core, data, ch.space, f"recording channel {i}")
             self.space.append(ch.space)
             self.size.append(0)
             self.missing.append(False)
@@ -575,6 +579,7 @@ class NeuronCore(RecordingKernel):
         self._load_synapses(rd, sp, n)
         self._setup_recording(rd, n)
         rd.pointer(R.PROVENANCE_DATA)
+        self.check_output_region(R.PROVENANCE_DATA, rd.label(R.PROVENANCE_DATA))
 
         self.rec = self.neurons.new_record()
         self.spiked = self.neurons.new_spiked()

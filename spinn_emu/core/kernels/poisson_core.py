@@ -131,6 +131,7 @@ class PoissonSourceCore(RecordingKernel):
         self.rate_change_capacity = circular_buffer_capacity(2 * n + 1) // 2
         self.recording = RecordingChannels(core, rd, R.SPIKE_HISTORY, 1)
         rd.pointer(R.PROVENANCE)
+        self.check_output_region(R.PROVENANCE, rd.label(R.PROVENANCE))
         self._warm_up()
         self._initialised = True
         src = self.model.src
