@@ -10,6 +10,14 @@
   tag's core.
 * Replies and IP-tag output leave from 17893 (or the reverse tag's port).
 
+17893 is two sockets in one SO_REUSEPORT group: a classic BPF program in the
+kernel (:data:`_STEER_BY_DEST_CPU`) sends SDP for the monitor (dest cpu 0) to
+the first and everything else (EIEIO and SCP for application cores) to the
+second, so each has its own receive queue and a flood of events cannot crowd
+SCP to SC&MP out; the monitor's queue is also drained first, and again every
+``APP_BATCH`` datagrams of the other. Where the kernel refuses the program,
+one socket serves both (as before).
+
 A retried request (same sender, same bytes, within RETRY_WINDOW) is not run
 again: the cached reply is resent, or the retry is dropped while the first is
 still in flight.
@@ -34,12 +42,50 @@ DEDUPE_MAX = 4096
 BOOT_READY_DELAY = 0.3          # END -> VER answers with real coordinates (< 1 s)
 
 
-def _udp(host, port):
+APP_BATCH = 16                  # application datagrams between two looks at the monitor's queue
+
+
+def _udp(host, port, reuse_port=False):
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    if reuse_port:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
     s.bind((host, port))
     s.setblocking(False)
     s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
     return s
+
+
+# Classic BPF (struct sock_filter: code, jt, jf, k) run on each datagram to 17893
+# with the UDP header pulled: A = payload[4] (the SDP dest_port_cpu byte, after the
+# 2 pad bytes and flags, tag; protocols §2.2); cpu 0 -> socket 0 (SC&MP), else 1.
+_STEER_BY_DEST_CPU = (
+    (0x30, 0, 0, 4),            # ldb [4]
+    (0x54, 0, 0, 0x1F),         # and #0x1f
+    (0x15, 1, 0, 0),            # jeq #0 -> ret #0
+    (0x06, 0, 0, 1),            # ret #1: application cores
+    (0x06, 0, 0, 0),            # ret #0: the monitor
+)
+SO_ATTACH_REUSEPORT_CBPF = 51
+
+
+def _scp_sockets(host):
+    """(monitor socket, application socket or None) bound to host:17893."""
+    mon = _udp(host, C.SCP_PORT, reuse_port=True)
+    try:
+        app = _udp(host, C.SCP_PORT, reuse_port=True)
+    except OSError:
+        return mon, None
+    try:
+        import ctypes
+        prog = b"".join(struct.pack("<HBBI", *ins) for ins in _STEER_BY_DEST_CPU)
+        buf = ctypes.create_string_buffer(prog, len(prog))
+        fprog = struct.pack("HxxxxxxQ", len(_STEER_BY_DEST_CPU), ctypes.addressof(buf))
+        mon.setsockopt(socket.SOL_SOCKET, SO_ATTACH_REUSEPORT_CBPF, fprog)
+    except (OSError, ImportError) as e:
+        log.info("SCP steering by dest cpu not available (%s): one socket for 17893", e)
+        app.close()
+        return mon, None
+    return mon, app
 
 
 class Ethernet:
@@ -47,7 +93,7 @@ class Ethernet:
         self.chip = chip
         self.host = host
         chip.iptags = self.tags = IpTagTable()
-        self.scp = _udp(host, C.SCP_PORT)
+        self.scp, self.scp_app = _scp_sockets(host)
         self.boot = _udp(host, C.BOOT_PORT)
         self.reverse = {}                        # rx_port -> socket
         self.dedupe = OrderedDict()              # (ip, port, bytes) -> [expiry, reply|None]
@@ -55,12 +101,15 @@ class Ethernet:
         self.boot_rx = None
         self.dropped = 0
         chip.sel.register(self.scp, 1, lambda s: self._on_udp(s, C.SCP_PORT))
+        if self.scp_app is not None:
+            chip.sel.register(self.scp_app, 1, self._on_app_udp)
         chip.sel.register(self.boot, 1, self._on_boot)
         chip.call_every(0.05, self._housekeeping)
 
     def close(self):
-        for s in [self.scp, self.boot, *self.reverse.values()]:
-            s.close()
+        for s in [self.scp, self.scp_app, self.boot, *self.reverse.values()]:
+            if s is not None:
+                s.close()
         if self.pcap:
             self.pcap.close()
 
@@ -125,14 +174,15 @@ class Ethernet:
             self.chip.flood(NnOp.BOOT, extra=struct.pack("<d", ready_at) + sv)
 
     # --- SDP intake (udp_pkt) -------------------------------------------------------
-    def _on_udp(self, sock, rx_port):
-        for _ in range(64):
+    def _on_udp(self, sock, rx_port, n=64):
+        """Take up to ``n`` datagrams; True if there may be more."""
+        for _ in range(n):
             try:
                 data, (ip, port) = sock.recvfrom(4096)
             except BlockingIOError:
-                return
+                return False
             except OSError:
-                return
+                return False
             self._capture(ip, port, self.host, rx_port, data)
             if not self.chip.booted:
                 continue                          # unbooted: SCP is ignored
@@ -143,6 +193,14 @@ class Ethernet:
                     self._reverse_in(rx_port, data, ip, port)
             except Exception:
                 log.exception("datagram from %s:%d dropped", ip, port)
+        return True
+
+    def _on_app_udp(self, sock):
+        """17893's application queue, a batch at a time, with the monitor's between."""
+        for _ in range(64 // APP_BATCH):
+            self._on_udp(self.scp, C.SCP_PORT)
+            if not self._on_udp(sock, C.SCP_PORT, APP_BATCH):
+                return
 
     def _sdp_in(self, data, ip, port):
         try:
