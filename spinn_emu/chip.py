@@ -52,12 +52,14 @@ class NnOp:
 class ChipConfig:
     x: int
     y: int
-    sock_dir: str
+    board_ns: str               # the board's link namespace (fabric.inbox_path)
     host: str = C.DEFAULT_HOST
     booted: bool = False
     pcap: str = None
     seed: int = 0
     ready_fd: int = -1          # pipe end the Ethernet chip writes its status line to
+    heartbeat: object = None    # shared doubles, one per chip: this loop's last turn
+    index: int = 0              # this chip's slot in ``heartbeat``
 
 
 class Chip:
@@ -107,7 +109,7 @@ class Chip:
         self.sync_beacon = False
         self.ff = None
         self.counting = False
-        self.fabric = Fabric(cfg.sock_dir, self.me, self.links)
+        self.fabric = Fabric(cfg.board_ns, self.me, self.links)
         from spinn_emu.tick_engine import TickEngine
         self.engine = TickEngine(self)
         self.sel = selectors.DefaultSelector()
@@ -307,10 +309,19 @@ class Chip:
             link_frame(self, kind, fr.link, bytes(fr.payload))
 
     # --- main loop ---------------------------------------------------------------------
+    def beat(self, grace=0.0):
+        """Tell the supervisor this loop is alive (every turn), or that the work
+        about to start may legitimately hold it for up to ``grace`` seconds
+        (loading a kernel: numba may compile)."""
+        hb = self.cfg.heartbeat
+        if hb is not None:
+            hb[self.cfg.index] = time.monotonic() + grace
+
     def run(self):
         parent = os.getppid()
         last_parent_check = 0.0
         while self.running:
+            self.beat()
             timeout = 0.05
             if self.fabric.pending:
                 self.fabric.flush()
@@ -346,8 +357,21 @@ def _set_process_name(name):
         pass
 
 
-def run_chip(cfg):
+def _die_with_parent(parent):
+    """SIGKILL this process when the supervisor dies (PR_SET_PDEATHSIG, done by the
+    kernel: it works however stuck the chip is)."""
+    try:
+        import ctypes
+        ctypes.CDLL(None).prctl(1, signal.SIGKILL, 0, 0, 0)        # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:      # it died before the prctl
+        os._exit(0)
+
+
+def run_chip(cfg, parent=None):
     """Entry point of a chip process."""
+    _die_with_parent(parent if parent is not None else os.getppid())
     os.setpgid(0, 0)            # group signals (Ctrl-C, timeout) reach the supervisor only
     _set_process_name(f"spinn_emu {cfg.x},{cfg.y}")
     signal.signal(signal.SIGINT, signal.SIG_IGN)

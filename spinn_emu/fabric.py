@@ -1,14 +1,13 @@
 """Inter-chip links between the chip processes.
 
-Each chip process owns one Unix datagram socket, its *inbox*, in the board's
-private directory. A frame sent on link ``l`` goes to the inbox of the chip
+Each chip process owns one Unix datagram socket, its *inbox*, named in the
+board's private abstract namespace (:func:`inbox_path`). A frame sent on link ``l`` goes to the inbox of the chip
 that link reaches, tagged with the link it arrives on, ``(l + 3) % 6``
 (chip-and-kernels §1.2). Only the links of the SpiNN-3 partial torus exist
 (§1.3). A dead neighbour shows as a refused send: the link is down.
 
 Frame (our fabric's own format, never seen by a host): see :data:`Frame`.
 """
-import os
 import socket
 import struct
 from collections import deque
@@ -61,25 +60,25 @@ class RawFrame:
         self.payload = bytes(raw[FRAME_HDR:n]) if n is not None else raw[FRAME_HDR:]
 
 
-def inbox_path(sock_dir, x, y):
-    return os.path.join(sock_dir, f"chip_{x}_{y}.sock")
+def inbox_path(board_ns, x, y):
+    """The address of chip (x, y)'s inbox: a Linux abstract socket name (leading
+    NUL) under the board's namespace, so nothing is left in the file system
+    however the board ends; the kernel frees the name with the process."""
+    return f"\0{board_ns}/chip_{x}_{y}"
 
 
 class Fabric:
     """One chip's end of the links."""
 
-    def __init__(self, sock_dir, me, links):
-        self.sock_dir = sock_dir
+    def __init__(self, board_ns, me, links):
+        self.board_ns = board_ns
         self.me = me
         self.links = tuple(sorted(links))
         self.neighbour = {l: link_dest(me[0], me[1], l) for l in self.links}
-        self.paths = {l: inbox_path(sock_dir, *n) for l, n in self.neighbour.items()}
+        self.paths = {l: inbox_path(board_ns, *n) for l, n in self.neighbour.items()}
         self.backlog = {l: deque() for l in self.links}
         self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
-        path = inbox_path(sock_dir, *me)
-        if os.path.exists(path):
-            os.unlink(path)
-        self.sock.bind(path)
+        self.sock.bind(inbox_path(board_ns, *me))
         self.sock.setblocking(False)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
         self.sent = 0

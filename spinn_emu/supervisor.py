@@ -3,21 +3,28 @@
 Starts chips (0,0), (0,1), (1,0), (1,1), waits until each has bound its
 sockets, prints one "listening" line, then watches them. A chip that dies is
 reported once, by coordinates; the others keep running (its links are down).
-SIGINT/SIGTERM stop every chip and remove the board's socket directory.
+
+Each chip's loop writes a heartbeat (shared memory) every turn. A chip whose
+loop has not turned for ``HEARTBEAT_TIMEOUT`` is stuck: it is reported by
+name, killed and marked dead like a chip that died (not restarted: its state,
+which the host loaded, is gone either way; a real board would need a reboot).
+Chips die with the supervisor, however it ends (PR_SET_PDEATHSIG), and their
+links are abstract sockets, so nothing is left behind in the file system.
+SIGINT/SIGTERM stop every chip.
 """
 import multiprocessing
 import multiprocessing.connection
 import os
+import secrets
 import select
-import shutil
 import signal
-import tempfile
 import time
 
 from spinn_emu import consts as C
 from spinn_emu.chip import ChipConfig, run_chip
 
 START_TIMEOUT = 60.0
+HEARTBEAT_TIMEOUT = 4.0     # s without a turn of its loop: the chip is stuck
 
 
 class BoardError(Exception):
@@ -48,8 +55,9 @@ def _read_status(fd, n, timeout):
 
 
 def run_board(host=C.DEFAULT_HOST, booted=False, pcap=None, seed=0):
-    sock_dir = tempfile.mkdtemp(prefix="spinn_emu-")
+    board_ns = f"spinn_emu-{os.getpid()}-{secrets.token_hex(4)}"
     ctx = multiprocessing.get_context("fork")
+    heartbeat = ctx.RawArray("d", len(C.CHIPS))
     rfd, wfd = os.pipe()
     procs = {}
     stopping = []
@@ -59,10 +67,12 @@ def run_board(host=C.DEFAULT_HOST, booted=False, pcap=None, seed=0):
     old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
     code = 0
     try:
-        for (x, y) in C.CHIPS:
-            cfg = ChipConfig(x, y, sock_dir, host, booted, pcap if (x, y) == C.ETH_CHIP else None,
-                             seed, wfd)
-            p = ctx.Process(target=run_chip, args=(cfg,), name=f"chip({x},{y})")
+        me = os.getpid()
+        for i, (x, y) in enumerate(C.CHIPS):
+            cfg = ChipConfig(x, y, board_ns, host, booted, pcap if (x, y) == C.ETH_CHIP else None,
+                             seed, wfd, heartbeat, i)
+            heartbeat[i] = time.monotonic() + START_TIMEOUT
+            p = ctx.Process(target=run_chip, args=(cfg, me), name=f"chip({x},{y})")
             p.start()
             procs[(x, y)] = p
         os.close(wfd)
@@ -71,19 +81,29 @@ def run_board(host=C.DEFAULT_HOST, booted=False, pcap=None, seed=0):
         _say(f"SpiNN-3 board listening on {host} (boot UDP {C.BOOT_PORT}, SCP UDP {C.SCP_PORT}), "
              f"{'booted' if booted else 'waiting for a boot image'}")
         reported = set()
+        index = {c: i for i, c in enumerate(C.CHIPS)}
         while not stopping:
             live = {p.sentinel: c for c, p in procs.items() if c not in reported}
-            for s in multiprocessing.connection.wait(list(live), timeout=0.25):
+            gone = [live[s] for s in multiprocessing.connection.wait(list(live), timeout=0.25)]
+            now = time.monotonic()
+            stuck = [c for c in live.values() if c not in gone
+                     and now - heartbeat[index[c]] > HEARTBEAT_TIMEOUT]
+            for c in stuck:
+                _say(f"chip ({c[0]},{c[1]}) stopped answering ({now - heartbeat[index[c]]:.1f} s "
+                     f"without a turn of its loop): killed, marked dead; its links are down")
+                procs[c].kill()
+                procs[c].join(5)
+            for c in gone:
                 if stopping:
                     break
-                c = live[s]
                 p = procs[c]
                 p.join(0)
                 how = (f"killed by signal {-p.exitcode}" if p.exitcode and p.exitcode < 0
                        else f"exit code {p.exitcode}")
                 _say(f"chip ({c[0]},{c[1]}) died ({how}); its links are down")
+            for c in gone + stuck:
                 reported.add(c)
-                if c == C.ETH_CHIP:
+                if c == C.ETH_CHIP and not stopping:
                     _say("the Ethernet chip (0,0) is gone: stopping the board")
                     stopping.append(True)
                     code = 1
@@ -103,7 +123,6 @@ def run_board(host=C.DEFAULT_HOST, booted=False, pcap=None, seed=0):
             if p.is_alive():
                 p.kill()
                 p.join()
-        shutil.rmtree(sock_dir, ignore_errors=True)
         for s, h in old.items():
             signal.signal(s, h)
     if code == 0:

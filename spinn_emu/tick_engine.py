@@ -358,13 +358,16 @@ class TickEngine:
         t_begin = _clock()
         self.in_tick = True
         self.cores = cores = self.running_cores()
+        # the kernel each core runs this tick: SCP (STOP, a reload) may replace or
+        # remove it while the tick waits for its neighbours; such a core is left alone
+        self.kernels = [c.kernel for c in cores]
         sink = PacketSink()
         t = self.tick
         for c in cores:
             try:
                 c.kernel.tick(t - c.time_base, sink)
             except Exception as e:                         # never lose the chip
-                c.kernel_failed(f"tick {t}: {e!r}")
+                c.kernel_failed(f"tick {t}: {e!r}", c.kernel)
         self.sent = sink.arrays()
         self._period = self._pacing(cores)
         self.my_active = any(c.end_tick is None or t + 1 < c.end_tick for c in cores)
@@ -518,24 +521,30 @@ class TickEngine:
             rec = parts[0] if len(parts) == 1 and parts[0].flags.writeable else np.concatenate(parts)
             ok, op, of, starts = mc_group_deliveries(rec, NUM_CPUS)
             starts = starts.tolist()
-        for c in self.cores:
+        # the cores still running the kernel they began this tick with
+        cores = [c for c, k in zip(self.cores, self.kernels) if c.kernel is k]
+        self.cores = self.kernels = ()
+        for c in cores:
             local = t - c.time_base                 # each core counts its own time from 0
+            k = c.kernel
             try:
                 if starts is not None:
                     a, b = starts[c.p], starts[c.p + 1]
                     if b > a:
-                        c.kernel.receive(local, ok[a:b], op[a:b], of[a:b])
-                c.kernel.end_tick(local)
+                        k.receive(local, ok[a:b], op[a:b], of[a:b])
+                k.end_tick(local)
             except Exception as e:
-                c.kernel_failed(f"tick {t}: {e!r}")
+                c.kernel_failed(f"tick {t}: {e!r}", k)
         period = self._period
         if period:
             deadline = self.t0 + (t + 1 - self.tick0) * period
             if time.monotonic() > deadline:
                 self.overruns += 1
-                for c in self.cores:
+                for c in cores:
                     c.overruns += 1
-        for c in self.cores:
+        for c in cores:
+            if c.kernel is None:
+                continue                            # failed in this tick's end
             c.ticks_run += 1
             if c.end_tick is not None and t + 1 >= c.end_tick:
                 c.run_finished(t - c.time_base)

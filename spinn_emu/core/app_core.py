@@ -24,6 +24,7 @@ CMD_RUNTIME = 7
 CMD_PROVENANCE_EXIT = 8
 CMD_CLEAR_IOBUF = 9
 CMD_PAUSE = 10          # our rt_code for "refused image / bad configuration"
+KERNEL_LOAD_GRACE = 300.0   # s a kernel's start-up may hold the chip's loop (heartbeat)
 log = logging.getLogger("spinn_emu.core")
 
 
@@ -112,6 +113,9 @@ class AppCore:
     def _initialise(self, kernel):
         if kernel is not self.kernel or self.state != S.CPU_STATE_INIT:
             return                                          # stopped or reloaded meanwhile
+        beat = getattr(self.chip, "beat", None)
+        if beat is not None:
+            beat(KERNEL_LOAD_GRACE)                         # numba may compile (cold cache)
         try:
             self.kernel.initialise()
         except KernelError as e:
@@ -147,12 +151,19 @@ class AppCore:
         next SYNC state."""
         self.state = S.CPU_STATE_PAUSE
         self.end_tick = None
+        k = self.kernel
         try:
-            self.kernel.pause(t)
+            k.pause(t)
         except Exception as e:
-            self.kernel_failed(f"pause: {e!r}")
+            self.kernel_failed(f"pause: {e!r}", k)
 
-    def kernel_failed(self, reason):
+    def kernel_failed(self, reason, kernel=None):
+        """The running kernel raised: RTE with the reason in IOBUF. A failure of
+        a kernel the core no longer runs (stopped or reloaded meanwhile) is only
+        logged: it must not overwrite the state the stop left (IDLE)."""
+        if kernel is not None and kernel is not self.kernel:
+            log.info("chip %s core %d: a stopped kernel failed: %s", self.chip.me, self.p, reason)
+            return
         self._rte(f"{getattr(self.kernel, 'name', 'kernel')} failed: {reason}")
 
     def _rte(self, reason):

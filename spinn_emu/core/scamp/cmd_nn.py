@@ -55,12 +55,13 @@ def sync_start_time():
 def signal_app(chip, word, t0=None):
     """scamp-app.c signal_app on this chip."""
     sig, app_mask, app_id = split_signal_word(word)
-    if sig == C.Signal.SIG_STOP:
-        chip.sdram_heap.free_id(app_id)
-        chip.mc.free_id(app_id, 1)
     for p in range(1, C.NUM_CPUS):
         if (chip.core_app_id(p) & app_mask) == app_id:
             chip.cores[p].signal(sig)
+    if sig == C.Signal.SIG_STOP:
+        # after the cores have stopped (their last recordings and provenance written)
+        chip.sdram_heap.free_id(app_id)
+        chip.mc.free_id(app_id, 1)
     if sig in (C.Signal.SIG_SYNC0, C.Signal.SIG_SYNC1, C.Signal.SIG_CONT):
         chip.engine.kick(t0 if t0 is not None else time.monotonic())
 
