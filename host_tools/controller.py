@@ -5,10 +5,10 @@ Argument packing uses the codecs of :mod:`spinn_emu.protocol.scp`
 """
 import time
 
-from spinn_emu.consts import (ALLOC_TAG_RETRY, SDRAM_SYS, AllocOp, CpuState, IptagOp, RtrOp,
-                              ScpCmd, ScpRc, Signal)
+from spinn_emu.consts import (ALLOC_TAG_RETRY, SDRAM_SYS, VCPU_BASE, VCPU_SIZE, AllocOp,
+                              CpuState, IptagOp, RtrOp, ScpCmd, ScpRc, Signal)
 from spinn_emu.protocol.scp import (alloc_arg1, id_op_mask, iptag_arg1, rtr_arg1, signal_word)
-from spinn_emu.protocol.structs import RouterEntry
+from spinn_emu.protocol.structs import VCPU_OFF_CPU_STATE, VCPU_OFF_IOBUF, RouterEntry
 from host_tools.transport import ScpError
 
 # Which signals travel by MC (root chip only) and which by NN (protocols §3.4.7).
@@ -89,3 +89,23 @@ def iptag_set(conn, tag, ip, port, strip=True, x=0, y=0):
     ip_word = int.from_bytes(bytes(int(o) for o in ip.split(".")), "little")
     conn.call(x, y, 0, ScpCmd.CMD_IPTAG, iptag_arg1(IptagOp.IPTAG_SET, tag, 1 if strip else 0),
               port, ip_word, n_args=1)
+
+
+def core_state(conn, x, y, p):
+    """The core's cpu_state byte from its vcpu block (protocols §7.4)."""
+    return CpuState(conn.read(x, y, VCPU_BASE + VCPU_SIZE * p + VCPU_OFF_CPU_STATE, 1)[0])
+
+
+def read_iobuf(conn, x, y, p):
+    """The text of core ``p``'s IOBUF (SARK io_buf: next, time, ms, bytes used, then
+    the text; the chain of ``next`` buffers is followed as far as it goes)."""
+    ptr = int.from_bytes(conn.read(x, y, VCPU_BASE + VCPU_SIZE * p + VCPU_OFF_IOBUF, 4), "little")
+    out, seen = [], set()
+    while ptr and ptr not in seen:
+        seen.add(ptr)
+        hdr = conn.read(x, y, ptr, 16)
+        nxt, used = int.from_bytes(hdr[0:4], "little"), int.from_bytes(hdr[12:16], "little")
+        if used:
+            out.append(conn.read(x, y, ptr + 16, min(used, 1 << 16)))
+        ptr = nxt
+    return b"".join(out).decode("utf-8", "replace")
