@@ -21,9 +21,12 @@ demo: $(STAMP)
 
 # Unit tests first: they compile every numba kernel into .numba_cache, so the
 # board processes of the later tests load them instead of compiling them.
+# The board and interop tests run twice: with the default workers, then with one
+# chip per worker process (--workers 4).
 test: $(STAMP)
 	$(PY) -m spinn_emu golden-check
 	$(PY) -m pytest -q -rs tests/spinn_emu tests/host_tools tests/board tests/interop
+	SPINN_EMU_TEST_WORKERS=4 $(PY) -m pytest -q -rs tests/board tests/interop
 
 bench: $(STAMP)
 	$(PY) -m spinn_emu.bench

@@ -18,13 +18,15 @@ from spinn_emu.protocol import sdram_layout as L
 from host_tools import controller as ctl
 from host_tools import simple_net as sn
 from host_tools.board import private_emulator
+from host_tools.machine import discover_machine
 from host_tools.transport import ScpConnection
 
 APP, RX_PORT, TAG_OUT, TAG_IN = 40, 12345, 1, 2
 
 with private_emulator(booted=True, progress=print) as host, ScpConnection(host) as conn:
     pops = [sn.Population("inp", "injector", 10), sn.Population("out", "lif", 10, live_out=True)]
-    mapping = sn.map_network(pops, [sn.Projection("inp", "out", 1.0, 8.0)], run_ticks=0,
+    mapping = sn.map_network(pops, [sn.Projection("inp", "out", 1.0, 8.0)],
+                             discover_machine(conn), run_ticks=0,
                              pacing=L.PACING_REAL_TIME, live_tag=TAG_OUT)
     listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     listener.bind(("127.0.0.1", 0))

@@ -44,13 +44,15 @@ def _die_with_parent():
 
 
 @contextlib.contextmanager
-def private_emulator(host=None, booted=False, progress=print):
+def private_emulator(host=None, booted=False, progress=print, workers=None):
     """Run ``spinn_emu boot`` for the duration of the block; yield its address
     (``host``, or the first free loopback address from 127.0.0.2)."""
     host = host or free_loopback_host()
     cmd = [sys.executable, "-m", "spinn_emu", "boot", "--board", "spinn3", "--host", host]
     if booted:
         cmd.append("--booted")
+    if workers:
+        cmd += ["--workers", str(workers)]
     progress(f"starting a private emulated SpiNN-3 on {host} ...")
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             preexec_fn=_die_with_parent)

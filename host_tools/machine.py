@@ -42,3 +42,18 @@ def discover(conn):
             if (word >> (3 * (y % 8))) & 7 != 6:
                 chips[(x, y)] = chip_info(conn, x, y)
     return chips
+
+
+def discover_machine(conn):
+    """The board as a :class:`spinn_emu.machine.Machine` value (data only), built from
+    what :func:`discover` finds: the sv dimensions, the chips the P2P table reaches,
+    each chip's working links and core count, the Ethernet chip."""
+    from spinn_emu.machine import Machine
+    chips = discover(conn)
+    dims = conn.read(255, 255, SV_BASE + 2, 2)
+    height, width = dims[0], dims[1]
+    eth = [c for c, i in chips.items() if i.ethernet]
+    return Machine(f"discovered {width}x{height}", width, height, tuple(sorted(chips)),
+                   {c: i.links for c, i in chips.items()},
+                   eth_chip=min(eth) if eth else min(chips),
+                   cores_per_chip=max(i.n_cores for i in chips.values()))

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from spinn_emu.consts import CHIPS, ETH_CHIP, NUM_CPUS, SPINN3_LINKS, CpuState, Signal, link_dest
+from spinn_emu.consts import CpuState, Signal
 from spinn_emu.protocol.aplx import build_image
 from spinn_emu.protocol import sdram_layout as L
 from spinn_emu.protocol.live_io import GathererConfig, InjectorConfig
@@ -87,11 +87,11 @@ class Mapping:
     live_tag: int = 1
 
 
-def _first_link(a, b):
-    for l in sorted(SPINN3_LINKS[a]):
-        if link_dest(a[0], a[1], l) == b:
+def _first_link(machine, a, b):
+    for l in machine.links[a]:
+        if machine.neighbour(a, l) == b:
             return l
-    raise ValueError(f"no direct link from {a} to {b}")
+    raise ValueError(f"no direct link from {a} to {b} (this mapper routes one hop only)")
 
 
 def _connections(pre, post, proj, rng):
@@ -102,9 +102,11 @@ def _connections(pre, post, proj, rng):
     return i, j, np.clip(w, 0.0, None)
 
 
-def map_network(pops, projs, seed=1, pacing=L.PACING_REAL_TIME, run_ticks=0,
+def map_network(pops, projs, machine, seed=1, pacing=L.PACING_REAL_TIME, run_ticks=0,
                 time_scale_factor=1, live_tag=1):
-    """Partition, place, key, route and build every core's regions."""
+    """Partition, place, key, route and build every core's regions on ``machine``
+    (:func:`host_tools.machine.discover_machine`)."""
+    board, eth = machine.chips, machine.eth_chip
     pops = {p.label: p for p in pops}
     rng = np.random.default_rng(seed)
     slices = []
@@ -114,17 +116,17 @@ def map_network(pops, projs, seed=1, pacing=L.PACING_REAL_TIME, run_ticks=0,
             slices.append(Slice(p, lo, min(p.size, lo + step), len(slices)))
     live = any(p.live_out for p in pops.values())
     # placement: the gatherer and injectors on the Ethernet chip, the rest round-robin
-    free = {c: list(range(1, NUM_CPUS)) for c in CHIPS}
-    gatherer = (ETH_CHIP, free[ETH_CHIP].pop(0)) if live else None
+    free = {c: list(range(1, machine.cores_per_chip)) for c in board}
+    gatherer = (eth, free[eth].pop(0)) if live else None
     order = [s for s in slices if s.pop.model == "injector"] + \
             [s for s in slices if s.pop.model != "injector"]
     rr = 0
     for s in order:
         if s.pop.model == "injector":
-            chip = ETH_CHIP
+            chip = eth
         else:
-            for _ in CHIPS:
-                chip = CHIPS[rr % len(CHIPS)]
+            for _ in board:
+                chip = board[rr % len(board)]
                 rr += 1
                 if free[chip]:
                     break
@@ -165,19 +167,19 @@ def map_network(pops, projs, seed=1, pacing=L.PACING_REAL_TIME, run_ticks=0,
     for s in slices:
         if s.pop.live_out:
             targets[s.sid].add(gatherer)
-    routes = {c: [] for c in CHIPS}
+    routes = {c: [] for c in board}
     for s in slices:
         if not targets[s.sid]:
             continue
         chips = {c for c, _ in targets[s.sid]}
-        for c in CHIPS:
+        for c in board:
             route = 0
             for tc, tp in targets[s.sid]:
                 if tc == c:
                     route |= 1 << (6 + tp)
             if c == s.chip:
                 for other in chips - {c}:
-                    route |= 1 << _first_link(c, other)
+                    route |= 1 << _first_link(machine, c, other)
             if route:
                 routes[c].append((s.key, KEY_MASK, route))
 

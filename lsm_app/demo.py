@@ -21,7 +21,7 @@ from host_tools import plotting
 from host_tools import simple_net as sn
 from host_tools.board import private_emulator
 from host_tools.boot import boot
-from host_tools.machine import discover
+from host_tools.machine import discover, discover_machine
 from host_tools.transport import ScpConnection
 from lsm_app.reservoir import lsm_network
 
@@ -44,7 +44,8 @@ def main():
             say(f"discovered {len(chips)} chips, {sum(c.n_cores for c in chips.values())} cores, "
                 f"{min(c.largest_sdram_block for c in chips.values())} bytes of SDRAM per chip")
             pops, projs = lsm_network()
-            m = sn.map_network(pops, projs, seed=1, pacing=L.PACING_FAST, run_ticks=TICKS)
+            m = sn.map_network(pops, projs, discover_machine(conn), seed=1,
+                               pacing=L.PACING_FAST, run_ticks=TICKS)
             n = sn.load(conn, m, APP, progress=say)
             say(f"loaded {n} cores: {', '.join(f'{p.label} {p.size} {p.model}' for p in pops)}")
             t0 = time.monotonic()

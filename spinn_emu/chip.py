@@ -1,16 +1,12 @@
-"""One chip's process: its memory, router, monitor (SC&MP) and application cores.
+"""One chip: its memory, router, P2P table, monitor (SC&MP) and application cores.
 
-The loop is small: wait on the link inbox (and, on the Ethernet chip, the UDP
-sockets) with a timeout set by the next timer; hand each arrival to its
-handler; run the timers that are due. SCP handling lives in
-``spinn_emu/core/scamp``; application cores in ``spinn_emu/core/app_core.py``.
+A chip is state plus handlers; the worker process that hosts it
+(``spinn_emu/worker.py``) runs the loop, the timers and the links. SCP
+handling lives in ``spinn_emu/core/scamp``; application cores in
+``spinn_emu/core/app_core.py``; the tick engine is the worker's.
 """
-import heapq
 import itertools
 import logging
-import os
-import selectors
-import signal
 import time
 from dataclasses import dataclass
 
@@ -18,7 +14,8 @@ from construct import GreedyBytes, Int8ul, Int32ul, Padding, Struct
 
 from spinn_emu import consts as C
 from spinn_emu.core.app_core import AppCore
-from spinn_emu.fabric import Fabric, FrameKind, MAX_HOPS
+from spinn_emu.fabric import MAX_HOPS, ChipPort, FrameKind
+from spinn_emu.machine import Machine
 from spinn_emu.memory import Memory, SarkHeap
 from spinn_emu.protocol.sdp import decode_sdp, encode_sdp
 from spinn_emu.protocol.structs import SV_OFF, Sv, VCPU_OFF_APP_ID, VCPU_OFF_CPU_STATE
@@ -50,39 +47,52 @@ class NnOp:
 
 @dataclass
 class ChipConfig:
+    """A lone chip of a SpiNN-3, hosted by a worker of its own (unit tests): its
+    neighbours are absent, so its links are down."""
     x: int
     y: int
-    board_ns: str               # the board's link namespace (fabric.inbox_path)
-    host: str = C.DEFAULT_HOST
+    board_ns: str               # the link namespace (fabric.inbox_path)
     booted: bool = False
-    pcap: str = None
     seed: int = 0
-    ready_fd: int = -1          # pipe end the Ethernet chip writes its status line to
-    heartbeat: object = None    # shared doubles, one per chip: this loop's last turn
-    index: int = 0              # this chip's slot in ``heartbeat``
+
+
+def lone_chip(cfg: ChipConfig) -> "Chip":
+    from spinn_emu.worker import Worker, WorkerConfig
+    m = Machine.spinn3()
+    placement = {c: (0 if c == (cfg.x, cfg.y) else 1) for c in m.chips}
+    w = Worker(WorkerConfig(m, cfg.board_ns, 0, placement, booted=cfg.booted, seed=cfg.seed))
+    w.transport.dead.add(1)             # the other chips' worker never exists
+    chip = w.chips[m.index((cfg.x, cfg.y))]
+    chip.close = w.close                # closing the chip closes its worker
+    return chip
 
 
 class Chip:
-    def __init__(self, cfg):
+    """One chip's state: memory, router, P2P table, SC&MP and application cores.
+    It acts through its worker (``self.worker``: call later, deliver a frame to a
+    neighbour, register a socket); it owns no process and no loop."""
+
+    def __init__(self, me, worker):
+        cfg = worker.cfg
+        m = worker.machine
+        self.worker = worker
         self.cfg = cfg
-        self.x, self.y = cfg.x, cfg.y
-        self.me = (cfg.x, cfg.y)
-        self.p2p_addr = (cfg.x << 8) | cfg.y
-        self.is_eth = self.me == C.ETH_CHIP
-        self.links = C.SPINN3_LINKS[self.me]
+        self.machine = m
+        self.x, self.y = me
+        self.me = me
+        self.index = m.index(me)
+        self.p2p_addr = (self.x << 8) | self.y
+        self.is_eth = me == m.eth_chip
+        self.links = m.links[me]
         self.started = time.monotonic()
-        self._timers = []
-        self._tseq = itertools.count()
         self._ids = itertools.count(1)
         self.pending = {}
         self.flood_seen = set()
-        self.running = True
 
         self.mem = Memory()
         self.mc = McTable()
         self.rtr = RouterRegisters()
-        routes = p2p_routes(self.me, C.SPINN3_LINKS, lambda c, l: C.link_dest(c[0], c[1], l))
-        self.p2p = build_p2p_table(routes)
+        self.p2p = build_p2p_table(p2p_routes(me, m.links, m.neighbour))
         self.mem.map_device(C.RTR_BASE_BUF, self.rtr.regs, self.rtr.on_write)
         self.mem.map_device(C.RTR_BASE_BUF + 0x4000, self.mc.route, self.mc.touched)
         self.mem.map_device(C.RTR_BASE_BUF + 0x8000, self.mc.key, self.mc.touched)
@@ -109,11 +119,8 @@ class Chip:
         self.sync_beacon = False
         self.ff = None
         self.counting = False
-        self.fabric = Fabric(cfg.board_ns, self.me, self.links)
-        from spinn_emu.tick_engine import TickEngine
-        self.engine = TickEngine(self)
-        self.sel = selectors.DefaultSelector()
-        self.sel.register(self.fabric.sock, selectors.EVENT_READ, self._on_fabric)
+        self.fabric = ChipPort(worker, me)
+        self.sel = worker.sel
         self.eth = None
         if self.is_eth:
             from spinn_emu.core.scamp.eth import Ethernet
@@ -121,13 +128,17 @@ class Chip:
         self.call_every(0.010, self._tick_sv_clock)
         self.call_every(0.001, self._tick_cores)
 
+    @property
+    def engine(self):
+        return self.worker.engine
+
     # --- sv -------------------------------------------------------------------
     def _write_sv(self):
         now = int(time.time())
         ident = bytes(range(C.NUM_CPUS)) + b"\xff\xff"
         ip = bytes(int(o) for o in self.cfg.host.split(".")) if self.is_eth else b"\0\0\0\0"
         sv = dict(
-            p2p_addr=self.p2p_addr, p2p_dims=(C.BOARD_WIDTH << 8) | C.BOARD_HEIGHT,
+            p2p_addr=self.p2p_addr, p2p_dims=(self.machine.width << 8) | self.machine.height,
             dbg_addr=0, p2p_up=1, last_id=0, eth_addr=0, hw_ver=3, eth_up=int(self.is_eth),
             p2pb_repeats=4, p2p_sql=4, clk_div=0x33, tp_scale=0, clock_ms=0, time_ms=0,
             ltpc_period=0, unix_time=now, tp_timer=0, cpu_clk=200, mem_clk=130, forward=0x3F,
@@ -142,7 +153,7 @@ class Chip:
             sdram_base=C.SDRAM_BASE_USER, sysram_base=C.SYSRAM_USER_BASE,
             sdram_sys=C.SDRAM_SYS, vcpu_base=C.VCPU_BASE, sys_heap=C.SYS_HEAP_BASE,
             rtr_copy=self.rtr_copy, hop_table=0, alloc_tag=self.alloc_tag,
-            rtr_free=self.mc.rtr_free, p2p_active=len(C.CHIPS), app_data=0, shm_buf=0,
+            rtr_free=self.mc.rtr_free, p2p_active=self.machine.n_chips, app_data=0, shm_buf=0,
             mbox_flags=0, ip_addr=ip, fr_copy=0, board_info=0, sw_ver=C.SLLT_VER_NUM,
         )
         self.mem.write(C.SV_BASE, Sv.build(sv))
@@ -196,11 +207,9 @@ class Chip:
         return sum(1 for p in range(1, C.NUM_CPUS)
                    if (self.core_app_id(p) & app_mask) == app_id and self.cpu_state(p) == state)
 
-    # --- timers -----------------------------------------------------------------
+    # --- timers (the worker's) ------------------------------------------------------
     def call_later(self, delay, fn, *args):
-        h = [time.monotonic() + delay, next(self._tseq), fn, args, True]
-        heapq.heappush(self._timers, h)
-        return h
+        return self.worker.call_later(delay, fn, *args)
 
     @staticmethod
     def cancel(handle):
@@ -214,19 +223,11 @@ class Chip:
         self.call_later(period, again)
 
     def run_due(self):
-        """Run the timers that are due now (what one turn of the loop does;
-        unit tests drive a Chip with it)."""
-        self._run_timers()
+        """Run what is due now (one turn of the worker's loop; unit tests use it)."""
+        self.worker.run_due()
 
-    def _run_timers(self):
-        now = time.monotonic()
-        while self._timers and self._timers[0][0] <= now:
-            _, _, fn, args, live = heapq.heappop(self._timers)
-            if live:
-                try:
-                    fn(*args)
-                except Exception:                       # never lose the chip to one bug
-                    log.exception("chip %s: timer %r failed", self.me, fn)
+    def beat(self, grace=0.0):
+        self.worker.beat(grace)
 
     def new_id(self):
         return next(self._ids) & 0xFFFFFFFF
@@ -243,14 +244,15 @@ class Chip:
         from spinn_emu.core.scamp.route_msg import proc_route_msg
         proc_route_msg(self, msg)
 
-    def send_p2p(self, dest, kind, payload, hops=0):
-        """Send a frame toward chip ``dest`` by the P2P table; False if unroutable."""
+    def send_p2p(self, dest, kind, payload, hops=0, src=None):
+        """Send a frame toward chip ``dest`` by the P2P table (``src``: the chip it
+        came from, when forwarding one); False if unroutable."""
         code = p2p_lookup(self.p2p, dest[0], dest[1])
         if code == P2P_MONITOR:
             return False
         if code == P2P_NONE or hops >= MAX_HOPS:
             return False
-        return self.fabric.send_link(code, kind, payload, dst=dest, hops=hops + 1)
+        return self.fabric.send_link(code, kind, payload, dst=dest, src=src, hops=hops + 1)
 
     def forward_sdp(self, msg, hops=0):
         return self.send_p2p((msg.dest_x, msg.dest_y), FrameKind.SDP, encode_sdp(msg), hops)
@@ -274,18 +276,8 @@ class Chip:
         from spinn_emu.core.scamp.cmd_nn import nn_rcv
         nn_rcv(self, nn)
 
-    # --- fabric intake -------------------------------------------------------------------
-    def _on_fabric(self, _sock):
-        for _ in range(256):
-            fr = self.fabric.recv()
-            if fr is None:
-                return
-            try:
-                self._on_frame(fr)
-            except Exception:
-                log.exception("chip %s: bad frame kind %s", self.me, fr.kind)
-
-    def _on_frame(self, fr):
+    # --- frames from the links ----------------------------------------------------------
+    def on_frame(self, fr):
         kind = fr.kind
         if kind == FrameKind.NN:
             if self.booted or NnFlood.parse(fr.payload).op == NnOp.BOOT:
@@ -295,11 +287,9 @@ class Chip:
             return
         dest = (fr.dst_x, fr.dst_y)
         if kind in (FrameKind.SDP, FrameKind.COUNT, FrameKind.COUNT_REPLY) and dest != self.me:
-            self.send_p2p(dest, kind, bytes(fr.payload), fr.hops)
+            self.send_p2p(dest, kind, bytes(fr.payload), fr.hops, (fr.src_x, fr.src_y))
             return
-        if kind == FrameKind.MC:
-            self.engine.on_batch(fr.link, bytes(fr.payload))
-        elif kind == FrameKind.SDP:
+        if kind == FrameKind.SDP:
             self.route_sdp(decode_sdp(bytes(fr.payload)))
         elif kind in (FrameKind.COUNT, FrameKind.COUNT_REPLY):
             from spinn_emu.core.scamp.cmd_app import p2p_count_frame
@@ -308,97 +298,7 @@ class Chip:
             from spinn_emu.core.scamp.cmd_mem import link_frame
             link_frame(self, kind, fr.link, bytes(fr.payload))
 
-    # --- main loop ---------------------------------------------------------------------
-    def beat(self, grace=0.0):
-        """Tell the supervisor this loop is alive (every turn), or that the work
-        about to start may legitimately hold it for up to ``grace`` seconds
-        (loading a kernel: numba may compile)."""
-        hb = self.cfg.heartbeat
-        if hb is not None:
-            hb[self.cfg.index] = time.monotonic() + grace
-
-    def run(self):
-        parent = os.getppid()
-        last_parent_check = 0.0
-        while self.running:
-            self.beat()
-            timeout = 0.05
-            if self.fabric.pending:
-                self.fabric.flush()
-                if self.fabric.pending:
-                    timeout = 0.0005            # a neighbour's inbox is full: retry soon
-            if self._timers:
-                timeout = max(0.0, min(timeout, self._timers[0][0] - time.monotonic()))
-            for key, _ in self.sel.select(timeout):
-                try:
-                    key.data(key.fileobj)
-                except Exception:
-                    log.exception("chip %s: handler failed", self.me)
-            self._run_timers()
-            now = time.monotonic()
-            if now - last_parent_check > 0.5:
-                last_parent_check = now
-                if os.getppid() != parent:           # supervisor gone: no orphans
-                    break
-        self.close()
-
     def close(self):
         if self.eth is not None:
             self.eth.close()
-        self.fabric.close()
-
-
-def _set_process_name(name):
-    """Name the process (``/proc/PID/comm``) so ``ps`` shows which chip it is."""
-    try:
-        import ctypes
-        ctypes.CDLL(None).prctl(15, name.encode()[:15], 0, 0, 0)     # PR_SET_NAME
-    except (OSError, AttributeError):
-        pass
-
-
-def _die_with_parent(parent):
-    """SIGKILL this process when the supervisor dies (PR_SET_PDEATHSIG, done by the
-    kernel: it works however stuck the chip is)."""
-    try:
-        import ctypes
-        ctypes.CDLL(None).prctl(1, signal.SIGKILL, 0, 0, 0)        # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass
-    if os.getppid() != parent:      # it died before the prctl
-        os._exit(0)
-
-
-def run_chip(cfg, parent=None):
-    """Entry point of a chip process."""
-    _die_with_parent(parent if parent is not None else os.getppid())
-    os.setpgid(0, 0)            # group signals (Ctrl-C, timeout) reach the supervisor only
-    _set_process_name(f"spinn_emu {cfg.x},{cfg.y}")
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    chip = None
-
-    def stop(_sig, _frm):
-        if chip is not None:
-            chip.running = False
-        else:
-            raise SystemExit(0)
-    signal.signal(signal.SIGTERM, stop)
-    logging.basicConfig(level=logging.DEBUG if os.environ.get("SPINN_EMU_DEBUG") else logging.INFO,
-                        format="spinn_emu: %(message)s")
-    try:
-        chip = Chip(cfg)
-    except OSError as e:
-        if cfg.ready_fd >= 0:
-            os.write(cfg.ready_fd, f"error {cfg.x} {cfg.y} {e}\n".encode())
-        raise SystemExit(3)
-    if cfg.ready_fd >= 0:
-        os.write(cfg.ready_fd, f"ok {cfg.x} {cfg.y}\n".encode())
-        os.close(cfg.ready_fd)
-    prof_dir = os.environ.get("SPINN_EMU_PROFILE")     # developer aid: cProfile per chip
-    if prof_dir:
-        import cProfile
-        prof = cProfile.Profile()
-        prof.runcall(chip.run)
-        prof.dump_stats(os.path.join(prof_dir, f"chip_{cfg.x}_{cfg.y}.prof"))
-    else:
-        chip.run()
+            self.eth = None

@@ -22,15 +22,21 @@ def _host(value):
 
 
 def cmd_boot(args):
-    if args.board != "spinn3":
-        return _fail(f"unknown board {args.board!r}; only 'spinn3' is emulated")
+    from spinn_emu.machine import Machine, MachineError
+    try:
+        machine = Machine.named(args.board)
+    except MachineError as e:
+        return _fail(str(e))
+    if args.workers is not None and not 1 <= args.workers <= machine.n_chips:
+        return _fail(f"--workers must be 1..{machine.n_chips} for {machine.name}, "
+                     f"not {args.workers}")
     if args.pcap:
         try:
             open(args.pcap, "wb").close()
         except OSError as e:
             return _fail(f"cannot write --pcap {args.pcap}: {e.strerror}")
     from spinn_emu.supervisor import run_board
-    return run_board(args.host, args.booted, args.pcap, args.seed)
+    return run_board(args.host, args.booted, args.pcap, args.seed, machine, args.workers)
 
 
 def cmd_image(args):
@@ -56,7 +62,12 @@ def main(argv=None):
     ap = OneLineParser(prog="spinn_emu", description=__doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
     b = sub.add_parser("boot", help="run an emulated board in the foreground")
-    b.add_argument("--board", default="spinn3", help="board type (only spinn3)")
+    b.add_argument("--board", default="spinn3",
+                   help="board: spinn3 (default) or mesh:WxH, a synthetic W x H mesh "
+                        "without wrap-around (e.g. mesh:3x1, a line of three chips)")
+    b.add_argument("--workers", type=int, metavar="N",
+                   help="worker processes hosting the chips (default: one per CPU core, "
+                        "2..4; 1 puts every chip in one process)")
     b.add_argument("--host", type=_host, default=C.DEFAULT_HOST,
                    help=f"IPv4 address to bind (default {C.DEFAULT_HOST}; loopback only "
                         "unless told otherwise)")

@@ -174,29 +174,9 @@ class NnCmd(IntEnum):
     NN_CMD_FFE = 15
 
 
-# --- board geometry (chip-and-kernels §1) ------------------------------------
+# --- the chip (chip-and-kernels §1); a board's shape is a Machine (spinn_emu/machine.py)
 NUM_CPUS = 18
 NUM_LINKS = 6
-BOARD_WIDTH = 2
-BOARD_HEIGHT = 2
-CHIPS = ((0, 0), (0, 1), (1, 0), (1, 1))
-ETH_CHIP = (0, 0)
-LINK_DELTAS = ((1, 0), (1, 1), (0, 1), (-1, 0), (-1, -1), (0, -1))  # E NE N W SW S
-LINK_NAMES = ("E", "NE", "N", "W", "SW", "S")
-
-# SpiNN-3 partial torus: links present per chip (chip-and-kernels §1.3).
-SPINN3_LINKS = {
-    (0, 0): (0, 1, 2, 5),
-    (0, 1): (0, 1, 2, 5),
-    (1, 0): (2, 3, 4, 5),
-    (1, 1): (2, 3, 4, 5),
-}
-
-
-def link_dest(x, y, link, width=BOARD_WIDTH, height=BOARD_HEIGHT):
-    """Chip reached over ``link`` from (x, y), with full wrap-around."""
-    dx, dy = LINK_DELTAS[link]
-    return (x + dx) % width, (y + dy) % height
 
 
 # --- memory map (protocols §7, spinnaker.h) -----------------------------------

@@ -1,21 +1,32 @@
-"""Inter-chip links between the chip processes.
+"""Inter-chip links, whoever hosts the chips.
 
-Each chip process owns one Unix datagram socket, its *inbox*, named in the
-board's private abstract namespace (:func:`inbox_path`). A frame sent on link ``l`` goes to the inbox of the chip
-that link reaches, tagged with the link it arrives on, ``(l + 3) % 6``
-(chip-and-kernels §1.2). Only the links of the SpiNN-3 partial torus exist
-(§1.3). A dead neighbour shows as a refused send: the link is down.
+Chips live in *worker* processes (``spinn_emu/worker.py``), several to a
+worker. A frame a chip sends on link ``l`` goes to the chip that link reaches
+(:meth:`Machine.neighbour`), tagged with the link it arrives on, ``(l + 3) %
+6`` (chip-and-kernels §1.2), and with that chip's index (``to``):
+
+* to a chip of the same worker it is queued in memory and handed over by the
+  worker's loop (in order, never re-entrantly);
+* to a chip of another worker it goes through the one :class:`Transport` of
+  the sending worker: a Unix datagram to the other worker's inbox, an
+  abstract socket (``inbox_path``), so nothing is left in the file system
+  however the board ends. Another transport (shared-memory rings, MPI for
+  boards that outgrow one machine) replaces this class without touching chips.
+
+Only working links of the :class:`~spinn_emu.machine.Machine` exist. The
+chips of a worker that died are unreachable: a send to them is refused, the
+link is down. Frames addressed to a worker itself (``to = TO_WORKER``) carry
+its tick engine's messages.
 
 Frame (our fabric's own format, never seen by a host): see :data:`Frame`.
 """
 import socket
 import struct
+import time
 from collections import deque
 from enum import IntEnum
 
 from construct import GreedyBytes, Int8ul, Int16ul, Struct
-
-from spinn_emu.consts import link_dest
 
 
 class FrameKind(IntEnum):
@@ -27,7 +38,7 @@ class FrameKind(IntEnum):
     POKE_REPLY = 6
     COUNT = 7          # P2P core-state count request (CMD_COUNT, legacy SIG count)
     COUNT_REPLY = 8
-    MC = 9             # multicast packets (the tick engine)
+    MC = 9             # tick-engine messages between workers (multicast deliveries, tables)
     PING = 10          # liveness probe: ignored by the receiver
 
 
@@ -39,50 +50,59 @@ Frame = Struct(
     "dst_x" / Int8ul,
     "dst_y" / Int8ul,
     "hops" / Int16ul,
+    "to" / Int16ul,        # index of the receiving chip; TO_WORKER: the worker itself
     "payload" / GreedyBytes,
 )
-FRAME_HDR = 8
+FRAME_HDR = 10
+TO_WORKER = 0xFFFF
 MAX_HOPS = 32
-MAX_BACKLOG = 4096          # frames queued per link for a full neighbour inbox
+MAX_BACKLOG = 4096          # frames queued per worker for a full inbox
+START_GRACE = 10.0          # s after start-up in which an unseen worker may still be binding
 # The same header precompiled for the per-tick path (tested against Frame).
-_FRAME_HDR = struct.Struct("<BBBBBBH")
+_FRAME_HDR = struct.Struct("<BBBBBBHH")
 assert _FRAME_HDR.size == FRAME_HDR
+
+
+def pack_frame(kind, link, src, dst, hops, to, payload=b""):
+    return _FRAME_HDR.pack(kind, link, src[0], src[1], dst[0], dst[1], hops, to) + payload
 
 
 class RawFrame:
     """A received frame: header fields plus the payload bytes."""
-    __slots__ = ("kind", "link", "src_x", "src_y", "dst_x", "dst_y", "hops", "payload")
+    __slots__ = ("kind", "link", "src_x", "src_y", "dst_x", "dst_y", "hops", "to", "payload")
 
     def __init__(self, raw, n=None):
         """``raw``: the frame's bytes (or a buffer whose first ``n`` bytes are)."""
         (self.kind, self.link, self.src_x, self.src_y, self.dst_x, self.dst_y,
-         self.hops) = _FRAME_HDR.unpack_from(raw)
-        self.payload = bytes(raw[FRAME_HDR:n]) if n is not None else raw[FRAME_HDR:]
+         self.hops, self.to) = _FRAME_HDR.unpack_from(raw)
+        self.payload = bytes(raw[FRAME_HDR:n]) if n is not None else bytes(raw[FRAME_HDR:])
 
 
-def inbox_path(board_ns, x, y):
-    """The address of chip (x, y)'s inbox: a Linux abstract socket name (leading
-    NUL) under the board's namespace, so nothing is left in the file system
-    however the board ends; the kernel frees the name with the process."""
-    return f"\0{board_ns}/chip_{x}_{y}"
+def inbox_path(board_ns, worker):
+    """The address of a worker's inbox: a Linux abstract socket name (leading NUL)
+    under the board's namespace; the kernel frees it with the process."""
+    return f"\0{board_ns}/worker_{worker}"
 
 
-class Fabric:
-    """One chip's end of the links."""
+class Transport:
+    """A worker's end of the links to the other workers: its inbox, and sends to
+    theirs. A datagram inbox holds only a few frames (Linux queues
+    ``net.unix.max_dgram_qlen`` = 10 per socket): frames for a full inbox wait in
+    order and :meth:`flush` (the worker's loop) sends them on."""
 
-    def __init__(self, board_ns, me, links):
-        self.board_ns = board_ns
+    def __init__(self, board_ns, me, n_workers):
         self.me = me
-        self.links = tuple(sorted(links))
-        self.neighbour = {l: link_dest(me[0], me[1], l) for l in self.links}
-        self.paths = {l: inbox_path(board_ns, *n) for l, n in self.neighbour.items()}
-        self.backlog = {l: deque() for l in self.links}
+        self.paths = {w: inbox_path(board_ns, w) for w in range(n_workers) if w != me}
+        self.backlog = {w: deque() for w in self.paths}
+        self.dead = set()
+        # a worker not yet heard of may still be starting (its inbox not bound yet):
+        # frames for it wait, and only one that was there once is dead when refused
+        self.seen = set()
+        self.started = time.monotonic()
         self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
-        self.sock.bind(inbox_path(board_ns, *me))
+        self.sock.bind(inbox_path(board_ns, me))
         self.sock.setblocking(False)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
-        self.sent = 0
-        self.refused = 0
         self._rbuf = bytearray(1 << 20)
         self._rview = memoryview(self._rbuf)
 
@@ -92,87 +112,96 @@ class Fabric:
     def close(self):
         self.sock.close()
 
-    def send_link(self, link, kind, payload, dst=(0, 0), src=None, hops=0):
-        """Send a frame out on ``link``; False if the link is absent or down."""
-        if link not in self.neighbour:
+    def send(self, w, frame):
+        """Send ``frame`` to worker ``w``; False if that worker is gone."""
+        if w in self.dead:
             return False
-        nx, ny = self.neighbour[link]
-        src = src or self.me
-        frame = _FRAME_HDR.pack(kind, (link + 3) % 6, src[0], src[1], dst[0], dst[1], hops) + payload
-        q = self.backlog[link]
-        if q:                                   # keep the link's order behind queued frames
+        q = self.backlog[w]
+        if q:                                   # keep the order behind queued frames
             if len(q) >= MAX_BACKLOG:
-                self.refused += 1
                 return False
             q.append(frame)
             return True
         try:
-            self.sock.sendto(frame, self.paths[link])
+            self.sock.sendto(frame, self.paths[w])
         except BlockingIOError:
-            # the neighbour's inbox is full (Linux queues few datagrams per Unix
-            # socket): it is alive and draining; queue the frame, the loop flushes it
-            q.append(frame)
-            return True
+            q.append(frame)                     # alive and draining: the loop flushes it
         except OSError:
-            self.refused += 1
+            if self._starting(w):
+                q.append(frame)
+                return True
+            self.dead.add(w)
             return False
-        self.sent += 1
+        self.seen.add(w)
         return True
+
+    def _starting(self, w):
+        """Might ``w`` still be binding its inbox (never seen, board just started)?"""
+        return w not in self.seen and time.monotonic() - self.started < START_GRACE
 
     @property
     def pending(self):
-        """Frames are queued for a full neighbour inbox."""
         return any(self.backlog.values())
 
     def flush(self):
-        """Send what the full inboxes can take now, in order (the chip loop calls this)."""
-        for link, q in self.backlog.items():
+        for w, q in self.backlog.items():
             while q:
                 try:
-                    self.sock.sendto(q[0], self.paths[link])
+                    self.sock.sendto(q[0], self.paths[w])
                 except BlockingIOError:
                     break
-                except OSError:                 # the neighbour died: its frames are lost
-                    self.refused += len(q)
+                except OSError:
+                    if self._starting(w):
+                        break
+                    self.dead.add(w)            # the worker died: its frames are lost
                     q.clear()
                     break
+                self.seen.add(w)
                 q.popleft()
-                self.sent += 1
 
-    def peer_alive(self, link):
-        """Is the process at the far end of ``link`` still there? A full inbox counts
-        as alive; a refused send (its socket closed: the process died) does not."""
-        return self.try_send(link, FrameKind.PING, b"") >= 0
-
-    def try_send(self, link, kind, payload):
-        """Like :meth:`send_link` (no P2P fields), but tells a full inbox from a down
-        link: 1 sent, 0 the neighbour's inbox is full (try again later), -1 down."""
-        path = self.paths.get(link)
-        if path is None:
-            return -1
-        if self.backlog[link]:
-            self.flush()
-            if self.backlog[link]:
-                return 0                        # older frames first
+    def alive(self, w):
+        """Is worker ``w`` still there? (A refused probe: its process is gone.)"""
+        if w in self.dead:
+            return False
         try:
-            self.sock.sendto(_FRAME_HDR.pack(kind, (link + 3) % 6, self.me[0], self.me[1],
-                                             0, 0, 0) + payload, path)
+            self.sock.sendto(pack_frame(FrameKind.PING, 0xFF, (0, 0), (0, 0), 0, TO_WORKER),
+                             self.paths[w])
         except BlockingIOError:
-            return 0
+            return True
         except OSError:
-            self.refused += 1
-            return -1
-        self.sent += 1
-        return 1
+            if self._starting(w):
+                return True
+            self.dead.add(w)
+            return False
+        self.seen.add(w)
+        return True
 
     def recv(self):
-        """-> :class:`RawFrame` (the fields of :data:`Frame`), or None when empty."""
+        """-> :class:`RawFrame`, or None when the inbox is empty."""
         try:
-            # into a buffer kept for it: recv(1 MiB) would allocate (and free) a MiB
-            # per call, a few times per tick
+            # into a buffer kept for it: recv(1 MiB) would allocate a MiB per call
             n = self.sock.recv_into(self._rbuf)
         except BlockingIOError:
             return None
         if n < FRAME_HDR:
             return None
         return RawFrame(self._rview, n)
+
+
+class ChipPort:
+    """One chip's links, as the chip sees them (``chip.fabric``)."""
+
+    def __init__(self, worker, me):
+        self.worker = worker
+        m = worker.machine
+        self.me = me
+        self.links = m.links[me]
+        self.neighbour = {l: m.neighbour(me, l) for l in self.links}
+
+    def send_link(self, link, kind, payload, dst=(0, 0), src=None, hops=0):
+        """Send a frame out on ``link``; False if the link is absent or down."""
+        n = self.neighbour.get(link)
+        if n is None:
+            return False
+        return self.worker.deliver(n, pack_frame(kind, (link + 3) % 6, src or self.me, dst, hops,
+                                                 self.worker.machine.index(n), payload))

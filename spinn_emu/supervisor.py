@@ -1,16 +1,21 @@
-"""The board supervisor: one OS process per chip, wired by the fabric.
+"""The board supervisor: worker processes hosting the chips, wired by the fabric.
 
-Starts chips (0,0), (0,1), (1,0), (1,1), waits until each has bound its
-sockets, prints one "listening" line, then watches them. A chip that dies is
-reported once, by coordinates; the others keep running (its links are down).
+Builds the :class:`~spinn_emu.machine.Machine`, places its chips on
+``workers`` processes (contiguous runs in chip order, the Ethernet chip's
+worker first), starts them, waits until each has bound its sockets, prints one
+line per worker (``worker W (pid P): chips (x,y), ...``) and one "listening"
+line, then watches them. A worker that dies is reported once, with each of its
+chips by coordinates (``chip (x,y) died``); the others keep running (the dead
+chips' links are down).
 
-Each chip's loop writes a heartbeat (shared memory) every turn. A chip whose
-loop has not turned for ``HEARTBEAT_TIMEOUT`` is stuck: it is reported by
-name, killed and marked dead like a chip that died (not restarted: its state,
-which the host loaded, is gone either way; a real board would need a reboot).
-Chips die with the supervisor, however it ends (PR_SET_PDEATHSIG), and their
-links are abstract sockets, so nothing is left behind in the file system.
-SIGINT/SIGTERM stop every chip.
+Each worker's loop writes a heartbeat (shared memory) every turn. A worker
+whose loop has not turned for ``HEARTBEAT_TIMEOUT`` is stuck: its chips are
+reported by name (``chip (x,y) stopped answering``), it is killed and its chips
+are marked dead like those of a worker that died (not restarted: the state the
+host loaded is gone either way; a real board would need a reboot). Workers die
+with the supervisor, however it ends (PR_SET_PDEATHSIG), and their links are
+abstract sockets, so nothing is left behind in the file system. SIGINT/SIGTERM
+stop every worker.
 """
 import multiprocessing
 import multiprocessing.connection
@@ -21,18 +26,35 @@ import signal
 import time
 
 from spinn_emu import consts as C
-from spinn_emu.chip import ChipConfig, run_chip
+from spinn_emu.machine import Machine
+from spinn_emu.worker import WorkerConfig, run_worker
 
 START_TIMEOUT = 60.0
-HEARTBEAT_TIMEOUT = 4.0     # s without a turn of its loop: the chip is stuck
+HEARTBEAT_TIMEOUT = 4.0     # s without a turn of its loop: the worker is stuck
 
 
 class BoardError(Exception):
     pass
 
 
+def default_workers():
+    """As many workers as cores, at least 2 (the board stays multi-process), at most 4."""
+    return max(2, min(4, os.cpu_count() or 2))
+
+
+def place(machine, workers):
+    """{chip: worker}: contiguous runs of the chips in index order."""
+    n = machine.n_chips
+    workers = max(1, min(workers, n))
+    return {c: i * workers // n for i, c in enumerate(machine.chips)}
+
+
 def _say(text):
     print(f"spinn_emu: {text}", flush=True)
+
+
+def _chip_names(chips):
+    return ", ".join(f"({x},{y})" for x, y in chips)
 
 
 def _read_status(fd, n, timeout):
@@ -40,24 +62,28 @@ def _read_status(fd, n, timeout):
     while len(lines) < n:
         left = end - time.monotonic()
         if left <= 0 or not select.select([fd], [], [], left)[0]:
-            raise BoardError("chips did not start within %.0f s" % timeout)
+            raise BoardError("workers did not start within %.0f s" % timeout)
         chunk = os.read(fd, 4096)
         if not chunk:
-            raise BoardError("a chip process exited during start-up")
+            raise BoardError("a worker process exited during start-up")
         buf += chunk
         *done, buf = buf.split(b"\n")
         lines += [d.decode() for d in done]
         for ln in lines:
             if ln.startswith("error"):
-                _, x, y, reason = ln.split(" ", 3)
-                raise BoardError(f"chip ({x},{y}) could not start: {reason}")
+                _, w, reason = ln.split(" ", 2)
+                raise BoardError(f"worker {w} could not start: {reason}")
     return lines
 
 
-def run_board(host=C.DEFAULT_HOST, booted=False, pcap=None, seed=0):
+def run_board(host=C.DEFAULT_HOST, booted=False, pcap=None, seed=0, machine=None, workers=None):
+    machine = machine or Machine.spinn3()
+    placement = place(machine, workers or default_workers())
+    n_workers = max(placement.values()) + 1
+    hosted = {w: [c for c in machine.chips if placement[c] == w] for w in range(n_workers)}
     board_ns = f"spinn_emu-{os.getpid()}-{secrets.token_hex(4)}"
     ctx = multiprocessing.get_context("fork")
-    heartbeat = ctx.RawArray("d", len(C.CHIPS))
+    heartbeat = ctx.RawArray("d", n_workers)
     rfd, wfd = os.pipe()
     procs = {}
     stopping = []
@@ -68,43 +94,49 @@ def run_board(host=C.DEFAULT_HOST, booted=False, pcap=None, seed=0):
     code = 0
     try:
         me = os.getpid()
-        for i, (x, y) in enumerate(C.CHIPS):
-            cfg = ChipConfig(x, y, board_ns, host, booted, pcap if (x, y) == C.ETH_CHIP else None,
-                             seed, wfd, heartbeat, i)
-            heartbeat[i] = time.monotonic() + START_TIMEOUT
-            p = ctx.Process(target=run_chip, args=(cfg, me), name=f"chip({x},{y})")
+        for w in range(n_workers):
+            cfg = WorkerConfig(machine, board_ns, w, placement, host, booted,
+                               pcap if machine.eth_chip in hosted[w] else None, seed, wfd,
+                               heartbeat)
+            heartbeat[w] = time.monotonic() + START_TIMEOUT
+            p = ctx.Process(target=run_worker, args=(cfg, me), name=f"worker{w}")
             p.start()
-            procs[(x, y)] = p
+            procs[w] = p
         os.close(wfd)
         wfd = -1
-        _read_status(rfd, len(C.CHIPS), START_TIMEOUT)
-        _say(f"SpiNN-3 board listening on {host} (boot UDP {C.BOOT_PORT}, SCP UDP {C.SCP_PORT}), "
+        _read_status(rfd, n_workers, START_TIMEOUT)
+        _say(f"{machine.name} board listening on {host} (boot UDP {C.BOOT_PORT}, SCP UDP "
+             f"{C.SCP_PORT}), {machine.n_chips} chips on {n_workers} workers, "
              f"{'booted' if booted else 'waiting for a boot image'}")
+        for w, p in procs.items():
+            _say(f"worker {w} (pid {p.pid}): chips {_chip_names(hosted[w])}")
         reported = set()
-        index = {c: i for i, c in enumerate(C.CHIPS)}
         while not stopping:
-            live = {p.sentinel: c for c, p in procs.items() if c not in reported}
+            live = {p.sentinel: w for w, p in procs.items() if w not in reported}
             gone = [live[s] for s in multiprocessing.connection.wait(list(live), timeout=0.25)]
             now = time.monotonic()
-            stuck = [c for c in live.values() if c not in gone
-                     and now - heartbeat[index[c]] > HEARTBEAT_TIMEOUT]
-            for c in stuck:
-                _say(f"chip ({c[0]},{c[1]}) stopped answering ({now - heartbeat[index[c]]:.1f} s "
-                     f"without a turn of its loop): killed, marked dead; its links are down")
-                procs[c].kill()
-                procs[c].join(5)
-            for c in gone:
+            stuck = [w for w in live.values() if w not in gone
+                     and now - heartbeat[w] > HEARTBEAT_TIMEOUT]
+            for w in stuck:
+                for x, y in hosted[w]:
+                    _say(f"chip ({x},{y}) stopped answering ({now - heartbeat[w]:.1f} s without "
+                         f"a turn of worker {w}'s loop): killed, marked dead; its links are down")
+                procs[w].kill()
+                procs[w].join(5)
+            for w in gone:
                 if stopping:
                     break
-                p = procs[c]
+                p = procs[w]
                 p.join(0)
                 how = (f"killed by signal {-p.exitcode}" if p.exitcode and p.exitcode < 0
                        else f"exit code {p.exitcode}")
-                _say(f"chip ({c[0]},{c[1]}) died ({how}); its links are down")
-            for c in gone + stuck:
-                reported.add(c)
-                if c == C.ETH_CHIP and not stopping:
-                    _say("the Ethernet chip (0,0) is gone: stopping the board")
+                for x, y in hosted[w]:
+                    _say(f"chip ({x},{y}) died (worker {w}, {how}); its links are down")
+            for w in gone + stuck:
+                reported.add(w)
+                if machine.eth_chip in hosted[w] and not stopping:
+                    _say(f"the Ethernet chip {_chip_names([machine.eth_chip])} is gone: "
+                         f"stopping the board")
                     stopping.append(True)
                     code = 1
     except BoardError as e:

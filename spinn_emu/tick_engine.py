@@ -1,60 +1,58 @@
 """The lockstep tick engine: every chip of the board runs tick T together.
 
+One engine per worker process runs tick T for every chip the worker hosts.
 Each core sees its own time, counted from 0 at its application's first tick
 (``tick - core.time_base``), as a chip's cores do; the engine's tick is the
-board's. Per tick T, on every chip (chip-and-kernels §3.4, §6):
+board's. Per tick T (chip-and-kernels §3.4, §6):
 
-1. each running tick kernel's timer callback, in core order; the packets its
-   cores send are collected in that order;
-2. the chip routes those packets over the *whole board* itself: every chip
-   holds a copy of every other chip's MC table (below), so it follows each
-   packet hop by hop with the same routing rule each router applies
-   (:func:`spinn_emu.router.mc.mc_board_route`: the table of the chip the
-   packet is on, default routing of unmatched link arrivals, dropping of
-   unmatched local packets), however many hops it takes (a packet still
-   travelling after ``MAX_BOARD_HOPS`` hops, i.e. in a routing loop, is lost);
-3. one exchange: on the SpiNN-3 every chip is a direct neighbour of every
-   other, so each chip sends each live neighbour *chip* one message (on its
-   lowest link to it; (0,0) has two links to (0,1)) holding the deliveries
-   to that chip's cores and the EXT_MC count of the hops its packets made
-   through that chip's router, and waits for one message from each. The
-   chip's own counters count its own hops (LOC_MC, EXT_MC, DUMP_MC) at once;
-   a relay chip's counters thus count every hop as the hardware does;
-4. each core that packets reached processes them (``receive``), then every
-   running core ends the tick (``end_tick``). A core's packets come in the
-   order hop-by-hop routing hands them over: its chip's own packets first (in
-   sending order), then by the number of hops, then by the arrival links of
-   the path (last hop first, lowest link first), then in the order their
-   chip sent them. So packets are delivered in the tick they were sent.
+1. each running tick kernel's timer callback, chip by chip (index order), core
+   by core; the packets each chip's cores send are collected in sending order;
+2. each local chip's packets are routed over the *whole board*: every worker
+   holds every chip's MC table (below), so it follows each packet hop by hop
+   with the rule each router applies (:func:`spinn_emu.router.mc.mc_board_route`:
+   the table of the chip the packet is on, default routing of unmatched link
+   arrivals, dropping of unmatched local packets), over any number of routers
+   and any topology (a packet still travelling after ``MAX_BOARD_HOPS`` hops,
+   i.e. in a routing loop, is lost). The counters of each router count the
+   hops through it (LOC_MC, EXT_MC, DUMP_MC), wherever the router is hosted;
+3. one exchange: the worker sends each other live worker one message holding,
+   per (source chip, destination chip), the deliveries to that chip's cores,
+   and the EXT_MC hops its packets made through that worker's routers; and
+   waits for one message from each. A worker alone (``--workers 1``) sends
+   nothing;
+4. each local core that packets reached processes them (``receive``), then
+   every running core ends the tick (``end_tick``). A chip's deliveries are
+   taken in the order hop-by-hop routing hands them over: its own chip's
+   packets first, then the other source chips' in chip index order, each
+   sorted by hops, then by the arrival links of the path, then by sending
+   order. That order does not depend on which worker hosts which chip, so
+   spikes are the same for every ``--workers``.
 
-The message header (:data:`_HDR`) also carries the sender's "a core of mine
-runs tick T + 1" flag: the session ends after the first tick in which no
-chip has such a core; a SYNC signal starts the next one, the tick count
-carrying on.
+The message header (:data:`_HDR`) carries the sender's "a core of mine runs
+tick T + 1" flag: the session ends after the first tick in which no worker has
+such a core; a SYNC signal starts the next one, the tick count carrying on.
 
 Tables: the MC tables are static during a session. The first tick of each
-session starts with a *hello* exchange in which every chip sends every
-neighbour its compacted table (and waits for theirs) before routing. A chip
-whose table changes sends it again at once (it looks every ``TABLE_POLL_S``
-between ticks, and at the start of each tick, before its tick message) and
-the others route with it from then on.
+session starts with a *hello* exchange in which every worker sends every other
+its chips' compacted tables (and waits for theirs) before routing. A worker
+whose table changes sends it again (it looks every ``TABLE_POLL_S`` between
+ticks, and at the start of each tick, before its tick message).
 
-Links: a datagram inbox holds only a few frames; a message that finds its
-neighbour's inbox full waits (in order) and is retried every ``RETRY_S``. A
-neighbour is taken as dead only when its process is gone (a send to it is
-refused); one that is silent or takes no frames for ``STALL_TIMEOUT`` is
-probed, and waited for while it lives (lockstep: a slow chip holds the board
-back, as a stalled chip would). Packets routed into a dead chip are lost.
+Workers: one that is silent for ``STALL_TIMEOUT`` while waited for is probed,
+and waited for while it lives (lockstep: a slow worker holds the board back,
+as a stalled chip would; the supervisor kills one that is stuck); one whose
+process is gone is dead, and its chips with it: packets routed into them are
+lost.
 
-Pacing: a chip with running cores starts tick T at ``t0 + n * period`` (real
+Pacing: a worker with running cores starts tick T at ``t0 + n * period`` (real
 time, ``period`` = the system region's timer period = dt x time_scale_factor,
-the slowest of the chip's cores; a tick finishing late is an overrun, counted
-in the cores' provenance; the chip's loop waits in whole milliseconds, so the
-engine wakes a millisecond early and sleeps the rest, ending the sleep up to
-``EARLY_MAX_S`` early by its usual lateness) or at once (fast). A
-chip that gets a message for the tick it is about to run starts it then (a
-chip without running cores is driven that way). Both pacings run the same
-ticks in the same order, so spikes are bit-identical.
+the slowest of its cores; a tick finishing late is an overrun, counted in the
+cores' provenance; the loop waits in whole milliseconds, so the engine wakes a
+millisecond early and sleeps the rest, ending the sleep up to ``EARLY_MAX_S``
+early by its usual lateness) or at once (fast). A worker that gets a message
+for the tick it is about to run starts it then (one without running cores is
+driven that way). Both pacings run the same ticks in the same order, so spikes
+are bit-identical.
 """
 import gc
 import logging
@@ -63,10 +61,9 @@ import time
 
 import numpy as np
 
-from spinn_emu import consts as C
 from spinn_emu.consts import NUM_CPUS, CpuState
 from spinn_emu.core.tick_kernel import PacketSink
-from spinn_emu.fabric import FrameKind
+from spinn_emu.fabric import TO_WORKER, FrameKind, pack_frame
 from spinn_emu.router.diagnostics import EXT_MC
 from spinn_emu.router.mc import (MAX_BOARD_HOPS, compact_table, mc_board_route,
                                  mc_group_deliveries)
@@ -74,29 +71,19 @@ from spinn_emu.router.mc import (MAX_BOARD_HOPS, compact_table, mc_board_route,
 log = logging.getLogger("spinn_emu.tick")
 _clock = time.thread_time
 
-# Message header: kind, sender chip index, flag (TICK: sender active after this tick;
-# TABLE: this is the session's hello), tick, table version, EXT_MC hops for the
-# receiver (TICK), n (TICK: deliveries, TABLE: entries), spare.
-_HDR = struct.Struct("<BBBxIIIII")
-HDR = _HDR.size                 # 24: the int64 rows after it stay 8-byte aligned
-KIND_TICK = 1                   # then n rows (order, key, payload, cores | flag << 24), int64
-KIND_TABLE = 2                  # then n keys, n masks, n routes (u32): the compacted table
-RETRY_S = 0.0002                # retry a send to a full inbox after this long
+# Message header: kind, sender worker, flag (TICK: sender active after this tick;
+# TABLE: this is the session's hello), tick, n_a (TICK: EXT_MC pairs; TABLE: tables),
+# n_b (TICK: delivery blocks).
+_HDR = struct.Struct("<BBBxIII")
+HDR = _HDR.size                 # 16: what follows stays 8-byte aligned
+KIND_TICK = 1                   # then n_a (chip, count) u32 pairs, then n_b blocks
+_BLOCK = struct.Struct("<IIII")  # source chip, destination chip, n rows, spare; then int64 rows
+KIND_TABLE = 2                  # then n_a tables: (chip, n) u32, n keys, n masks, n routes u32
+_TABLE = struct.Struct("<II")
 EARLY_MAX_S = 0.0001            # a paced tick starts at most this much before its time
 TABLE_POLL_S = 0.002            # look for a changed MC table this often between ticks
-STALL_TIMEOUT = 2.0             # a neighbour silent this long is probed: dead, or waited for
-N_CHIPS = len(C.CHIPS)
-CHIP_INDEX = {c: i for i, c in enumerate(C.CHIPS)}
+STALL_TIMEOUT = 2.0             # a worker silent this long is probed: dead, or waited for
 _EMPTY_REC = np.zeros((0, 4), np.int64)
-
-
-def _board_links():
-    """nb[c, l]: the chip index link l of chip c reaches (-1: no such link)."""
-    nb = np.full((N_CHIPS, 6), -1, np.int64)
-    for c, (x, y) in enumerate(C.CHIPS):
-        for l in C.SPINN3_LINKS.get((x, y), ()):
-            nb[c, l] = CHIP_INDEX[C.link_dest(x, y, l)]
-    return nb
 
 
 def _fine_timer_slack():
@@ -110,48 +97,42 @@ def _fine_timer_slack():
 
 
 class TickEngine:
-    def __init__(self, chip):
-        self.chip = chip
+    def __init__(self, worker):
+        self.w = worker
+        m = worker.machine
+        self.n_chips = m.n_chips
+        self.chips = dict(sorted(worker.chips.items()))        # local chip index -> Chip
+        self.local = list(self.chips)
+        self.owner = np.array([worker.placement[c] for c in m.chips], np.int64)
+        self.peers = sorted(set(self.owner.tolist()) - {worker.me})
+        self._live = list(self.peers)
+        self._nb_all = np.array(m.neighbour_table(), np.int64).reshape(self.n_chips, 6)
+        self._nb = None
         self.tick = 0                 # the next tick to run
         self.in_session = False
         self.in_tick = False
         self.t0 = 0.0
         self.tick0 = 0
-        self.me = CHIP_INDEX.get(chip.me, 0)
-        self._nb_all = _board_links()
-        # my links to each neighbour chip (a frame goes on the lowest)
-        self.chip_link = {}
-        for l in sorted(chip.links):
-            c = int(self._nb_all[self.me, l])
-            if c >= 0 and c != self.me:
-                self.chip_link.setdefault(c, l)
-        self.dead = set()             # neighbour chips taken as dead
-        self._live = sorted(self.chip_link)
-        self._nb = None
         self.need_hello = True        # the next tick is a session's first
         self.phase = None             # None, "hello" or "tick": what the tick waits for
-        self.msgs = {}                # tick -> {chip: (active, ext_mc, rec)}
-        self.hellos = {}              # tick -> {chip}
-        self.tables = {}              # chip -> (key, mask, route) compacted, as last sent
-        self._own = None
-        self._table_version = None
-        self._sent_version = None
+        self.msgs = {}                # tick -> {worker: (active, ext pairs, blocks)}
+        self.hellos = {}              # tick -> {worker}
+        self.tables = {}              # remote chip index -> (key, mask, route) compacted
+        self._own = {}                # local chip index -> (version, compacted table)
+        self._sent_versions = None
         self._board = None
-        self._deltas = np.zeros(N_CHIPS, np.int64)
+        self._deltas = np.zeros(self.n_chips, np.int64)
         self._timer = None
         self._stall = None
         self._frozen = False
         self._early = 0.0
         _fine_timer_slack()
-        self._backlog = {}            # chip -> payloads waiting for room in its inbox
-        self._retry = None
-        self._retry_from = 0.0
         self.overruns = 0
         self.ticks_run = 0
         self.busy = {"tick": 0.0, "route": 0.0, "finish": 0.0}   # s of CPU per phase
         self.session_start = None
         self._warm_up()
-        chip.call_later(TABLE_POLL_S, self._poll_table)
+        worker.call_later(TABLE_POLL_S, self._poll_table)
 
     def _report(self):
         """Log the session's timing (debug level): ticks, wall time, CPU per phase."""
@@ -162,8 +143,8 @@ class TickEngine:
         self.session_start = None
         if n:
             per = {k: f"{1e6 * v / n:.0f}" for k, v in self.busy.items()}
-            log.debug("chip %s: %d ticks in %.2f s (%.0f us/tick); us/tick tick %s route %s "
-                      "finish %s; %d overruns", self.chip.me, n, wall, 1e6 * wall / n,
+            log.debug("worker %d: %d ticks in %.2f s (%.0f us/tick); us/tick tick %s route %s "
+                      "finish %s; %d overruns", self.w.me, n, wall, 1e6 * wall / n,
                       per["tick"], per["route"], per["finish"], self.overruns)
         self.busy = dict.fromkeys(self.busy, 0.0)
 
@@ -172,10 +153,9 @@ class TickEngine:
         must not start with a half-second overrun)."""
         z = np.zeros(1, np.uint32)
         tk, tm, tr = (np.zeros(1, np.uint32) for _ in range(3))
-        rec, _ = mc_board_route(z, z, np.zeros(1, np.uint8), 0, self._nb_all,
-                                np.array([0, 1] + [1] * (N_CHIPS - 1), np.int64), tk, tm, tr,
-                                np.zeros(16, np.uint32), np.zeros(N_CHIPS, np.int64),
-                                MAX_BOARD_HOPS)
+        off = np.array([0] + [1] * self.n_chips, np.int64)
+        mc_board_route(z, z, np.zeros(1, np.uint8), 0, self._nb_all, off, tk, tm, tr,
+                       np.zeros(16, np.uint32), np.zeros(self.n_chips, np.int64), MAX_BOARD_HOPS)
         mc_group_deliveries(np.zeros((1, 4), np.int64), NUM_CPUS)
 
     @property
@@ -186,12 +166,14 @@ class TickEngine:
     # --- session control -------------------------------------------------------
     def running_cores(self):
         out = []
-        cores = self.chip.cores
-        for p in range(1, NUM_CPUS):
-            c = cores[p]
-            k = c.kernel
-            if k is not None and getattr(k, "lockstep", False) and c.state == CpuState.CPU_STATE_RUN:
-                out.append(c)
+        for chip in self.chips.values():
+            cores = chip.cores
+            for p in range(1, NUM_CPUS):
+                c = cores[p]
+                k = c.kernel
+                if (k is not None and getattr(k, "lockstep", False)
+                        and c.state == CpuState.CPU_STATE_RUN):
+                    out.append(c)
         return out
 
     def kick(self, t0):
@@ -200,7 +182,7 @@ class TickEngine:
             self._enter_session()
             self.t0 = t0
             self.tick0 = self.tick
-            log.debug("chip %s: session from tick %d", self.chip.me, self.tick)
+            log.debug("worker %d: session from tick %d", self.w.me, self.tick)
         self._schedule()
 
     def _enter_session(self):
@@ -230,15 +212,15 @@ class TickEngine:
             return
         period = self._pacing(self.running_cores() if cores is None else cores)
         if period is None:
-            return                     # driven by the neighbours' messages
+            return                     # driven by the other workers' messages
         if period == 0:
-            self._timer = self.chip.call_later(0.0, self._timer_fired)
+            self._timer = self.w.call_later(0.0, self._timer_fired)
             return
         due = self.t0 + (self.tick - self.tick0) * period
-        # the chip's loop waits in whole milliseconds (rounded up): wake a
-        # millisecond early and sleep the rest precisely
-        self._timer = self.chip.call_later(max(0.0, due - time.monotonic() - 0.001),
-                                           self._timer_fired, due)
+        # the loop waits in whole milliseconds (rounded up): wake a millisecond
+        # early and sleep the rest precisely
+        self._timer = self.w.call_later(max(0.0, due - time.monotonic() - 0.001),
+                                        self._timer_fired, due)
 
     def _timer_fired(self, due=None):
         self._timer = None
@@ -254,21 +236,26 @@ class TickEngine:
             self.begin_tick()
 
     # --- routing tables -----------------------------------------------------------
-    def _own_table(self):
-        mc = self.chip.mc
-        if mc.version != self._table_version:
-            self._table_version = mc.version
-            self._own = compact_table(mc.key, mc.mask, mc.route)
+    def _versions(self):
+        return tuple(self.chips[c].mc.version for c in self.local)
+
+    def _own_table(self, c):
+        mc = self.chips[c].mc
+        v = self._own.get(c)
+        if v is None or v[0] != mc.version:
+            self._own[c] = v = (mc.version, compact_table(mc.key, mc.mask, mc.route))
             self._board = None
-        return self._own
+        return v[1]
 
     def _board_table(self):
         """(offsets, keys, masks, routes): every chip's compacted table, in chip order."""
+        for c in self.local:
+            self._own_table(c)
         if self._board is None:
-            parts = [self._own if c == self.me else self.tables.get(c) for c in range(N_CHIPS)]
-            off = np.zeros(N_CHIPS + 1, np.int64)
+            off = np.zeros(self.n_chips + 1, np.int64)
             ks, ms, rs = [], [], []
-            for c, t in enumerate(parts):
+            for c in range(self.n_chips):
+                t = self._own[c][1] if c in self.chips else self.tables.get(c)
                 n = 0 if t is None else len(t[0])
                 off[c + 1] = off[c] + n
                 if n:
@@ -283,73 +270,46 @@ class TickEngine:
     def _board_links(self):
         if self._nb is None:
             nb = self._nb_all.copy()
-            for c in self.dead:
+            dead = [c for c in range(self.n_chips) if int(self.owner[c]) in self.w.transport.dead]
+            for c in dead:
                 nb[nb == c] = -1
             self._nb = nb
         return self._nb
 
-    def _mark_dead(self, c):
-        if c not in self.dead:
-            self.dead.add(c)
-            self._backlog.pop(c, None)
-            self._live = [x for x in sorted(self.chip_link) if x not in self.dead]
+    def _mark_dead(self, w):
+        if w in self._live:
+            self.w.transport.dead.add(w)
+            self._live = [x for x in self.peers if x not in self.w.transport.dead]
             self._nb = None
+            chips = [self.w.machine.chips[c] for c in range(self.n_chips) if self.owner[c] == w]
+            log.info("worker %d: worker %d is gone (chips %s): their links are down",
+                     self.w.me, w, ", ".join(f"({x},{y})" for x, y in chips))
 
-    def _send(self, c, payload):
-        """Send a message to neighbour chip ``c``; one its inbox has no room for
-        (a datagram inbox holds a few frames) waits in order for a retry."""
-        q = self._backlog.get(c)
-        if q:
-            q.append(payload)
-            return
-        r = self.chip.fabric.try_send(self.chip_link[c], FrameKind.MC, payload)
-        if r < 0:
-            self._mark_dead(c)
-        elif r == 0:
-            self._backlog[c] = [payload]
-            if self._retry is None:
-                self._retry_from = time.monotonic()
-                self._retry = self.chip.call_later(RETRY_S, self._flush_backlog)
+    def _send(self, w, payload):
+        if not self.w.transport.send(w, pack_frame(FrameKind.MC, 0xFF, (0, 0), (0, 0), 0,
+                                                   TO_WORKER, payload)):
+            self._mark_dead(w)
 
-    def _flush_backlog(self):
-        self._retry = None
-        fab = self.chip.fabric
-        for c, q in list(self._backlog.items()):
-            while q:
-                r = fab.try_send(self.chip_link[c], FrameKind.MC, q[0])
-                if r == 0:
-                    break
-                q.pop(0)
-                if r < 0:
-                    self._mark_dead(c)
-            if not q:
-                self._backlog.pop(c, None)
-        if self._backlog:
-            if time.monotonic() - self._retry_from > STALL_TIMEOUT:
-                for c in list(self._backlog):
-                    if not fab.peer_alive(self.chip_link[c]):
-                        log.info("chip %s: chip %s is gone: its links are down", self.chip.me,
-                                 C.CHIPS[c])
-                        self._mark_dead(c)
-            if self._backlog:
-                self._retry = self.chip.call_later(RETRY_S, self._flush_backlog)
+    def _broadcast(self, payload):
+        for w in list(self._live):
+            self._send(w, payload)
 
     def _poll_table(self):
-        """Every TABLE_POLL_S: a table changed between ticks goes to the neighbours
-        at once, before the next tick routes with it."""
-        self.chip.call_later(TABLE_POLL_S, self._poll_table)
-        if not self.in_tick and self.chip.mc.version != self._sent_version and self._live:
-            self._send_table(False)
+        """Every TABLE_POLL_S: a table changed between ticks goes to the other
+        workers at once, before the next tick routes with it."""
+        self.w.call_later(TABLE_POLL_S, self._poll_table)
+        if not self.in_tick and self._live and self._versions() != self._sent_versions:
+            self._send_tables(False)
 
-    def _send_table(self, hello):
-        k, m, r = self._own_table()
-        payload = (_HDR.pack(KIND_TABLE, self.me, int(hello), self.tick & 0xFFFFFFFF,
-                             self._table_version & 0xFFFFFFFF, 0, len(k), 0)
-                   + k.astype("<u4").tobytes() + m.astype("<u4").tobytes()
-                   + r.astype("<u4").tobytes())
-        for c in list(self._live):
-            self._send(c, payload)
-        self._sent_version = self._table_version
+    def _send_tables(self, hello):
+        parts = [_HDR.pack(KIND_TABLE, self.w.me, int(hello), self.tick & 0xFFFFFFFF,
+                           len(self.local), 0)]
+        for c in self.local:
+            k, m, r = self._own_table(c)
+            parts += [_TABLE.pack(c, len(k)), k.astype("<u4").tobytes(),
+                      m.astype("<u4").tobytes(), r.astype("<u4").tobytes()]
+        self._broadcast(b"".join(parts))
+        self._sent_versions = self._versions()
 
     # --- one tick ----------------------------------------------------------------
     def begin_tick(self):
@@ -359,40 +319,48 @@ class TickEngine:
         self.in_tick = True
         self.cores = cores = self.running_cores()
         # the kernel each core runs this tick: SCP (STOP, a reload) may replace or
-        # remove it while the tick waits for its neighbours; such a core is left alone
+        # remove it while the tick waits for the other workers; such a core is left alone
         self.kernels = [c.kernel for c in cores]
-        sink = PacketSink()
         t = self.tick
+        sent = {}
+        sink = None
+        chip = None
         for c in cores:
+            if c.chip is not chip:
+                if sink is not None:
+                    sent[chip.index] = sink.arrays()
+                chip, sink = c.chip, PacketSink()
             try:
                 c.kernel.tick(t - c.time_base, sink)
-            except Exception as e:                         # never lose the chip
+            except Exception as e:                         # never lose the board
                 c.kernel_failed(f"tick {t}: {e!r}", c.kernel)
-        self.sent = sink.arrays()
+        if sink is not None:
+            sent[chip.index] = sink.arrays()
+        self.sent = sent
         self._period = self._pacing(cores)
         self.my_active = any(c.end_tick is None or t + 1 < c.end_tick for c in cores)
         t_routed = _clock()
         self.busy["tick"] += t_routed - t_begin
-        if self.chip.mc.version != self._table_version or self.need_hello:
-            self._own_table()
-            if self.need_hello or self._sent_version != self._table_version:
-                self._send_table(self.need_hello)
+        if self.need_hello or self._versions() != self._sent_versions:
+            if self._live:
+                self._send_tables(self.need_hello)
         self._wait_from = time.monotonic()
-        if self._stall is None:
-            self._stall = self.chip.call_later(STALL_TIMEOUT / 4, self._watchdog)
-        if self.need_hello:
+        if self._stall is None and self._live:
+            self._stall = self.w.call_later(STALL_TIMEOUT / 4, self._watchdog)
+        if self.need_hello and self._live:
             self.phase = "hello"
             self.busy["route"] += _clock() - t_routed
             self._try_hello()
         else:
+            self.need_hello = False
             self._route_and_send()
             self.busy["route"] += _clock() - t_routed
             self._try_complete()
 
     def _try_hello(self):
         got = self.hellos.get(self.tick, ())
-        for c in self._live:
-            if c not in got:
+        for w in self._live:
+            if w not in got:
                 return
         self.hellos.pop(self.tick, None)
         self.need_hello = False
@@ -402,81 +370,102 @@ class TickEngine:
         self._try_complete()
 
     def _route_and_send(self):
-        keys, pls, flags = self.sent
-        me = self.me
-        hdr = _HDR.pack
-        t = self.tick & 0xFFFFFFFF
-        act = int(self.my_active)
+        """Route every local chip's packets; keep the deliveries to local chips
+        (``self.blocks``: dest chip -> [(source chip, rows)]) and send each other
+        worker those to its chips."""
         self.phase = "tick"
-        if not len(keys):
-            self.local_rec = _EMPTY_REC
-            empty = hdr(KIND_TICK, me, act, t, 0, 0, 0, 0)
-            for c in list(self._live):
-                self._send(c, empty)
-            return
-        off, tk, tm, tr = self._board_table()
-        deltas = self._deltas
-        deltas[:] = 0
-        rec, start = mc_board_route(keys, pls, flags, me, self._board_links(), off, tk, tm, tr,
-                                    self.chip.rtr.counters, deltas, MAX_BOARD_HOPS)
-        start = start.tolist()
-        ext = deltas.tolist()
-        self.local_rec = rec[start[me]:start[me + 1]]
-        for c in list(self._live):
-            a, b = start[c], start[c + 1]
-            if a == b:
-                self._send(c, hdr(KIND_TICK, me, act, t, 0, ext[c], 0, 0))
-            else:
-                self._send(c, hdr(KIND_TICK, me, act, t, 0, ext[c], b - a, 0)
-                           + rec[a:b].tobytes())
+        blocks = {}
+        ext = {}
+        if self.sent:
+            off, tk, tm, tr = self._board_table()
+            nb = self._board_links()
+            deltas = self._deltas
+            for src, (keys, pls, flags) in self.sent.items():
+                if not len(keys):
+                    continue
+                deltas[:] = 0
+                rec, start = mc_board_route(keys, pls, flags, src, nb, off, tk, tm, tr,
+                                            self.chips[src].rtr.counters, deltas, MAX_BOARD_HOPS)
+                start = start.tolist()
+                for d in range(self.n_chips):
+                    a, b = start[d], start[d + 1]
+                    if b > a:
+                        blocks.setdefault(d, []).append((src, rec[a:b]))
+                for d in np.flatnonzero(deltas).tolist():
+                    ext[d] = ext.get(d, 0) + int(deltas[d])
+        self.blocks = blocks
+        self.ext = ext
+        tick = self.tick & 0xFFFFFFFF
+        act = int(self.my_active)
+        owner = self.owner
+        for w in list(self._live):
+            mine_ext = [(d, n) for d, n in ext.items() if owner[d] == w]
+            mine = [(d, s, r) for d, bl in blocks.items() if owner[d] == w for s, r in bl]
+            parts = [_HDR.pack(KIND_TICK, self.w.me, act, tick, len(mine_ext), len(mine))]
+            if mine_ext:
+                parts.append(np.array(mine_ext, "<u4").tobytes())
+            for d, s, r in mine:
+                parts.append(_BLOCK.pack(s, d, len(r), 0))
+                parts.append(r.tobytes())
+            self._send(w, b"".join(parts))
 
     def _watchdog(self):
-        """Every STALL_TIMEOUT / 4 while ticking: a neighbour silent for STALL_TIMEOUT
-        while waited for is taken as down (its chip died)."""
+        """Every STALL_TIMEOUT / 4 while ticking: a worker silent for STALL_TIMEOUT
+        while waited for is probed; one whose process is gone is taken as dead."""
         self._stall = None
         if not self.in_tick:
             return
         if time.monotonic() - self._wait_from > STALL_TIMEOUT:
             got = (self.hellos if self.phase == "hello" else self.msgs).get(self.tick, ())
-            for c in list(self._live):
-                # a slow neighbour (busy machine) is waited for: lockstep means waiting;
-                # only one whose process is gone is taken as down
-                if c not in got and not self.chip.fabric.peer_alive(self.chip_link[c]):
-                    log.info("chip %s: chip %s is gone (tick %d): its links are down",
-                             self.chip.me, C.CHIPS[c], self.tick)
-                    self._mark_dead(c)
+            for w in list(self._live):
+                # a slow worker (busy machine) is waited for: lockstep means waiting
+                if w not in got and not self.w.transport.alive(w):
+                    self._mark_dead(w)
             if self.phase == "hello":
                 self._try_hello()
             else:
                 self._try_complete()
         if self.in_tick:
-            self._stall = self.chip.call_later(STALL_TIMEOUT / 4, self._watchdog)
+            self._stall = self.w.call_later(STALL_TIMEOUT / 4, self._watchdog)
 
-    def on_batch(self, link, raw):
-        """A tick-engine frame from a neighbour (``link``: the arrival link)."""
-        kind, sender, flag, tick, _ver, ext, n, _ = _HDR.unpack_from(raw)
+    def on_message(self, raw):
+        """A tick-engine message from another worker."""
+        kind, sender, flag, tick, n_a, n_b = _HDR.unpack_from(raw)
         if kind == KIND_TABLE:
-            if len(raw) != HDR + 12 * n:
-                raise ValueError(f"MC table message of {len(raw)} bytes does not hold {n} entries")
-            t = np.frombuffer(raw, "<u4", 3 * n, HDR).astype(np.uint32).reshape(3, n)
-            self.tables[sender] = (t[0], t[1], t[2])
+            pos = HDR
+            for _ in range(n_a):
+                c, n = _TABLE.unpack_from(raw, pos)
+                pos += _TABLE.size
+                if pos + 12 * n > len(raw) or not 0 <= c < self.n_chips:
+                    raise ValueError(f"MC table message of {len(raw)} bytes is short")
+                t = np.frombuffer(raw, "<u4", 3 * n, pos).astype(np.uint32).reshape(3, n)
+                pos += 12 * n
+                self.tables[c] = (t[0], t[1], t[2])
             self._board = None
             if not flag:
                 return
             self.hellos.setdefault(tick, set()).add(sender)
         elif kind == KIND_TICK:
-            if len(raw) != HDR + 32 * n:
-                raise ValueError(f"MC tick message of {len(raw)} bytes does not hold {n} rows")
-            rec = np.frombuffer(raw, np.int64, 4 * n, HDR).reshape(n, 4) if n else _EMPTY_REC
-            self.msgs.setdefault(tick, {})[sender] = (flag, ext, rec)
+            pos = HDR
+            ext = np.frombuffer(raw, "<u4", 2 * n_a, pos).reshape(n_a, 2) if n_a else ()
+            pos += 8 * n_a
+            blocks = []
+            for _ in range(n_b):
+                s, d, n, _ = _BLOCK.unpack_from(raw, pos)
+                pos += _BLOCK.size
+                if pos + 32 * n > len(raw):
+                    raise ValueError(f"MC tick message of {len(raw)} bytes is short")
+                blocks.append((d, s, np.frombuffer(raw, np.int64, 4 * n, pos).reshape(n, 4)))
+                pos += 32 * n
+            self.msgs.setdefault(tick, {})[sender] = (flag, ext, blocks)
         else:
             raise ValueError(f"MC message of unknown kind {kind}")
         if not self.in_tick:
             if tick == self.tick:
                 if not self.in_session:
-                    self._enter_session()   # driven by a neighbour
+                    self._enter_session()   # driven by another worker
                 if self._timer is not None:
-                    self.chip.cancel(self._timer)
+                    self.w.cancel(self._timer)
                     self._timer = None
                 self.begin_tick()
             return
@@ -492,35 +481,47 @@ class TickEngine:
         t = self.tick
         got = self.msgs.get(t)
         live = self._live
-        if live and (got is None or len(got) < len(live) or any(c not in got for c in live)):
+        if live and (got is None or len(got) < len(live) or any(w not in got for w in live)):
             return
         self.msgs.pop(t, None)
         self.phase = None
         t_fin = _clock()
         active = self.my_active
-        parts = [self.local_rec] if len(self.local_rec) else []
-        ext_mc = 0
+        blocks = self.blocks
+        ext = self.ext
         if got:
-            for c in live:
-                act, ext, rec = got[c]
+            for w in live:
+                act, wext, wblocks = got[w]
                 if act:
                     active = True
-                ext_mc += ext
-                if len(rec):
-                    parts.append(rec)
-        if ext_mc:
-            ctr = self.chip.rtr.counters
-            ctr[EXT_MC] = (int(ctr[EXT_MC]) + ext_mc) & 0xFFFFFFFF
+                for d, n in wext:
+                    ext[int(d)] = ext.get(int(d), 0) + int(n)
+                for d, s, r in wblocks:
+                    blocks.setdefault(d, []).append((s, r))
+        for d, n in ext.items():
+            chip = self.chips.get(d)
+            if chip is not None:
+                ctr = chip.rtr.counters
+                ctr[EXT_MC] = (int(ctr[EXT_MC]) + n) & 0xFFFFFFFF
         self.board_active = active
-        self._finish_tick(parts, t_fin)
+        self._finish_tick(blocks, t_fin)
 
-    def _finish_tick(self, parts, t_fin):
+    @staticmethod
+    def _deliveries(d, parts):
+        """One chip's delivery rows: its own packets first, then by source chip."""
+        parts.sort(key=lambda sr: (sr[0] != d, sr[0]))
+        if len(parts) == 1:
+            rec = parts[0][1]
+            return rec if rec.flags.writeable else rec.copy()
+        return np.concatenate([r for _, r in parts])
+
+    def _finish_tick(self, blocks, t_fin):
         t = self.tick
-        starts = None
-        if parts:
-            rec = parts[0] if len(parts) == 1 and parts[0].flags.writeable else np.concatenate(parts)
-            ok, op, of, starts = mc_group_deliveries(rec, NUM_CPUS)
-            starts = starts.tolist()
+        per_chip = {}
+        for d, parts in blocks.items():
+            if d in self.chips:
+                ok, op, of, starts = mc_group_deliveries(self._deliveries(d, parts), NUM_CPUS)
+                per_chip[d] = (ok, op, of, starts.tolist())
         # the cores still running the kernel they began this tick with
         cores = [c for c, k in zip(self.cores, self.kernels) if c.kernel is k]
         self.cores = self.kernels = ()
@@ -528,7 +529,9 @@ class TickEngine:
             local = t - c.time_base                 # each core counts its own time from 0
             k = c.kernel
             try:
-                if starts is not None:
+                got = per_chip.get(c.chip.index)
+                if got is not None:
+                    ok, op, of, starts = got
                     a, b = starts[c.p], starts[c.p + 1]
                     if b > a:
                         k.receive(local, ok[a:b], op[a:b], of[a:b])
@@ -551,10 +554,10 @@ class TickEngine:
         self.ticks_run += 1
         self.tick = t + 1
         self.in_tick = False
-        for d in (self.msgs, self.hellos):
-            if d and min(d) < self.tick:
-                for k in [k for k in d if k < self.tick]:
-                    del d[k]
+        for m in (self.msgs, self.hellos):
+            if m and min(m) < self.tick:
+                for k in [k for k in m if k < self.tick]:
+                    del m[k]
         self.busy["finish"] += _clock() - t_fin
         if not self.board_active:
             self._leave_session()
@@ -564,4 +567,4 @@ class TickEngine:
         if cores:
             self._schedule(cores)
         elif self.tick in self.msgs or self.tick in self.hellos:
-            self.begin_tick()                       # a neighbour has already started it
+            self.begin_tick()                       # another worker has already started it

@@ -1,21 +1,28 @@
 """Shared fixtures: start an emulated board as a real client would find it.
 
-``board`` / ``booted_board`` start ``python -m spinn_emu boot`` in a
-subprocess on a fresh loopback address (127.0.0.10 and up), wait for its
-"listening" line, and stop it with SIGTERM afterwards (asserting exit 0).
-Tests talk to it only over UDP.
+:class:`Board` is the tests' one board launcher: ``python -m spinn_emu boot``
+in a subprocess on a fresh loopback address (127.0.0.10 and up), its output in
+a file (never a pipe nobody reads: a full pipe would block the board), with
+``--workers`` from ``SPINN_EMU_TEST_WORKERS`` if set (``make test`` runs the
+board and interop tests with the default workers and again with 4). It waits
+for the "listening" line and stops the board with SIGTERM afterwards
+(asserting exit 0). Tests talk to the board only over UDP; they look at its
+processes only from outside (/proc, signals).
 """
 import itertools
 import os
+import re
 import signal
 import subprocess
 import sys
-import threading
+import tempfile
 import time
 
 import pytest
 
 _next_addr = itertools.count(10)
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+WORKERS = os.environ.get("SPINN_EMU_TEST_WORKERS")
 
 
 def die_with_parent():
@@ -23,41 +30,62 @@ def die_with_parent():
     (PR_SET_PDEATHSIG), so a killed test run leaves no board behind."""
     import ctypes
     ctypes.CDLL(None).prctl(1, signal.SIGTERM, 0, 0, 0)
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def board_command(host, booted=True, pcap=None, extra=(), workers=WORKERS):
+    cmd = [sys.executable, "-m", "spinn_emu", "boot", "--host", host]
+    if booted:
+        cmd.append("--booted")
+    if pcap:
+        cmd += ["--pcap", str(pcap)]
+    if workers and "--workers" not in extra:
+        cmd += ["--workers", str(workers)]
+    return cmd + list(extra)
 
 
 class Board:
-    def __init__(self, host, booted=True, pcap=None, extra=()):
+    def __init__(self, host, booted=True, pcap=None, extra=(), workers=WORKERS):
         self.host = host
-        cmd = [sys.executable, "-m", "spinn_emu", "boot", "--board", "spinn3", "--host", host]
-        if booted:
-            cmd.append("--booted")
-        if pcap:
-            cmd += ["--pcap", str(pcap)]
-        cmd += list(extra)
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     text=True, cwd=ROOT, preexec_fn=die_with_parent)
-        self.lines = []
+        self.log = tempfile.NamedTemporaryFile("w+", prefix=f"emu-{host}-", suffix=".log",
+                                               delete=False)
+        self.proc = subprocess.Popen(board_command(host, booted, pcap, extra, workers),
+                                     stdout=self.log, stderr=subprocess.STDOUT, cwd=ROOT,
+                                     preexec_fn=die_with_parent)
         end = time.monotonic() + 60
-        while time.monotonic() < end:
-            line = self.proc.stdout.readline()
-            if not line:
-                break
-            self.lines.append(line.rstrip())
-            if "listening" in line:
-                # keep draining the board's output, or a full pipe would block its chips
-                self._drain = threading.Thread(target=self._read_rest, daemon=True)
-                self._drain.start()
+        while time.monotonic() < end and self.proc.poll() is None:
+            if "listening" in self.output():
+                self._wait_for_workers()
                 return
+            time.sleep(0.02)
         self.stop()
         raise RuntimeError("board did not start: " + " | ".join(self.lines))
 
-    def _read_rest(self):
-        for line in self.proc.stdout:
-            self.lines.append(line.rstrip())
+    @property
+    def lines(self):
+        return self.output().splitlines()
 
     def output(self):
-        return "\n".join(self.lines)
+        with open(self.log.name) as f:
+            return f.read()
+
+    def _wait_for_workers(self):
+        m = re.search(r"on (\d+) workers", self.output())
+        n = int(m.group(1)) if m else 0
+        end = time.monotonic() + 5
+        while len(self.workers()) < n and time.monotonic() < end:
+            time.sleep(0.02)
+
+    def workers(self):
+        """{worker: (pid, [chips])} from the board's "worker W (pid P): chips ..." lines."""
+        out = {}
+        for m in re.finditer(r"worker (\d+) \(pid (\d+)\): chips (.*)", self.output()):
+            chips = [(int(x), int(y)) for x, y in re.findall(r"\((\d+),(\d+)\)", m.group(3))]
+            out[int(m.group(1))] = (int(m.group(2)), chips)
+        return out
+
+    def chip_pids(self):
+        """{(x, y): pid of the worker process hosting that chip}."""
+        return {c: pid for pid, chips in self.workers().values() for c in chips}
 
     def stop(self):
         if self.proc.poll() is None:
@@ -67,12 +95,14 @@ class Board:
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
-        drain = getattr(self, "_drain", None)
-        if drain is not None:
-            drain.join(5)
-        else:
-            self.lines += (self.proc.stdout.read() or "").splitlines()
         return self.proc.returncode
+
+    def cleanup(self):
+        self.log.close()
+        try:
+            os.unlink(self.log.name)
+        except OSError:
+            pass
 
 
 def new_host():
@@ -86,6 +116,7 @@ def booted_board():
     b = Board(new_host(), booted=True)
     yield b
     assert b.stop() == 0, b.output()
+    b.cleanup()
 
 
 @pytest.fixture
@@ -94,6 +125,7 @@ def fresh_board():
     b = Board(new_host(), booted=True)
     yield b
     assert b.stop() == 0, b.output()
+    b.cleanup()
 
 
 @pytest.fixture
@@ -101,3 +133,4 @@ def unbooted_board():
     b = Board(new_host(), booted=False)
     yield b
     assert b.stop() == 0, b.output()
+    b.cleanup()

@@ -21,20 +21,20 @@ def p2p_routes(me, links, link_dest):
     """{dest chip: first link} for every chip reachable from ``me``.
 
     ``links``: {chip: iterable of working link ids}; ``link_dest(chip, l)``
-    gives the neighbour.
+    gives the neighbour (None: no chip there).
     """
     first = {me: P2P_MONITOR}
     queue = deque()
     for l in sorted(links[me]):
         n = link_dest(me, l)
-        if n not in first:
+        if n is not None and n not in first:
             first[n] = l
             queue.append(n)
     while queue:
         c = queue.popleft()
         for l in sorted(links.get(c, ())):
             n = link_dest(c, l)
-            if n not in first:
+            if n is not None and n not in first:
                 first[n] = first[c]
                 queue.append(n)
     return first

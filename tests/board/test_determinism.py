@@ -7,6 +7,7 @@ from spinn_emu.consts import CpuState
 from spinn_emu.protocol import sdram_layout as L
 from host_tools import controller as ctl
 from host_tools import simple_net as sn
+from host_tools.machine import discover_machine
 from host_tools.transport import ScpConnection
 from lsm_app.reservoir import lsm_network
 
@@ -16,8 +17,9 @@ TICKS = 300
 
 def run(host, app_id, pacing):
     pops, projs = lsm_network()
-    m = sn.map_network(pops, projs, seed=5, pacing=pacing, run_ticks=TICKS)
     with ScpConnection(host) as conn:
+        m = sn.map_network(pops, projs, discover_machine(conn), seed=5, pacing=pacing,
+                           run_ticks=TICKS)
         n = sn.load(conn, m, app_id)
         sn.start(conn, app_id)
         ctl.wait_for_state(conn, app_id, CpuState.CPU_STATE_PAUSE, n, timeout=300)
@@ -32,3 +34,25 @@ def test_fast_fast_and_real_time_give_the_same_spikes(booted_board):
     c = run(booted_board.host, 72, L.PACING_REAL_TIME)
     assert len(a[0]) > 100                      # the reservoir is active
     assert a == b == c
+
+
+def test_every_worker_count_gives_the_same_spikes():
+    """Issue 7: the chips placed on 1, 2 or 4 worker processes (one, two or four
+    chips each, exchanging deliveries in memory or between processes), in both
+    pacings: bit-identical spikes."""
+    from tests.conftest import Board, new_host
+    runs = {}
+    for workers in (1, 2, 4):
+        b = Board(new_host(), workers=workers)
+        try:
+            runs[workers, "fast"] = run(b.host, 73, L.PACING_FAST)
+            if workers == 2:
+                runs[workers, "real time"] = run(b.host, 74, L.PACING_REAL_TIME)
+        finally:
+            assert b.stop() == 0, b.output()
+        assert f"on {workers} workers" in b.output()
+        b.cleanup()
+    first = runs[1, "fast"]
+    assert len(first[0]) > 100
+    for key, spikes in runs.items():
+        assert spikes == first, key

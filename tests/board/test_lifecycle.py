@@ -1,7 +1,9 @@
 """The board process's life cycle (issue 2): one 'listening' line, exit 0 on
-SIGINT and SIGTERM with every chip process gone, chips that outlive a killed
-supervisor exit by themselves, and a busy address is one clear error line."""
+SIGINT and SIGTERM with every worker process gone, workers that outlive a
+killed supervisor exit by themselves, and a busy address is one clear error
+line."""
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -38,10 +40,15 @@ def alive(pid):
 
 
 def start(host, *extra):
-    p = subprocess.Popen([sys.executable, "-m", "spinn_emu", "boot", "--host", host, *extra],
+    from tests.conftest import board_command
+    p = subprocess.Popen(board_command(host, False, extra=extra),
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     line = p.stdout.readline()
     return p, line
+
+
+def n_workers(line):
+    return int(re.search(r"on (\d+) workers", line).group(1))
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
@@ -49,7 +56,7 @@ def test_signal_stops_every_chip_and_exits_0(sig):
     p, line = start(free_loopback_host(first=60))
     assert "listening" in line
     kids = children(p.pid)
-    assert len(kids) == 4
+    assert len(kids) == n_workers(line) >= 1
     p.send_signal(sig)
     assert p.wait(15) == 0
     time.sleep(0.2)

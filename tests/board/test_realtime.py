@@ -13,6 +13,7 @@ from spinn_emu.protocol.eieio import EieioData, EieioType, decode_eieio, encode_
 from spinn_emu.protocol.sdp import SdpMessage, encode_udp
 from host_tools import controller as ctl
 from host_tools import simple_net as sn
+from host_tools.machine import discover_machine
 from host_tools.transport import ScpConnection
 from lsm_app.reservoir import lsm_network
 
@@ -33,7 +34,9 @@ APP = 80
 def test_lsm_sized_network_in_real_time_with_live_io(booted_board):
     host = booted_board.host
     pops, projs = lsm_network(inputs="injector", live_out=True)
-    m = sn.map_network(pops, projs, seed=9, pacing=L.PACING_REAL_TIME, run_ticks=TICKS)
+    with ScpConnection(host) as conn:
+        m = sn.map_network(pops, projs, discover_machine(conn), seed=9,
+                           pacing=L.PACING_REAL_TIME, run_ticks=TICKS)
     inj = next(s for s in m.slices if s.pop.model == "injector")
     out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     out.bind(("127.0.0.1", 0))

@@ -34,7 +34,7 @@ from spinn_emu.protocol.sdp import SdpMessage, encode_udp
 from host_tools import controller as ctl
 from host_tools import simple_net as sn
 from host_tools.loader import load_regions, population_regions
-from host_tools.machine import chip_info, discover
+from host_tools.machine import chip_info, discover, discover_machine
 from host_tools.transport import ScpConnection, ScpError
 from tests.conftest import Board, new_host
 
@@ -46,21 +46,8 @@ APP = 33
 # --- helpers -------------------------------------------------------------------------------
 
 def _chip_pids(board):
-    """{(x, y): pid} of the board's chip processes (named "spinn_emu X,Y")."""
-    out = {}
-    for d in glob.glob("/proc/[0-9]*"):
-        try:
-            with open(f"{d}/stat") as f:
-                stat = f.read()
-            with open(f"{d}/comm") as f:
-                comm = f.read().strip()
-        except OSError:
-            continue
-        ppid = int(stat.rsplit(")", 1)[1].split()[1])
-        if ppid == board.proc.pid and comm.startswith("spinn_emu "):
-            x, y = comm.split()[1].split(",")
-            out[(int(x), int(y))] = int(d.split("/")[-1])
-    return out
+    """{(x, y): pid of the worker process hosting it}."""
+    return board.chip_pids()
 
 
 def _alive(pid):
@@ -86,10 +73,10 @@ def _states(conn, chips):
 
 # --- 1. stop at any moment -------------------------------------------------------------------
 
-def _network(pacing, run_ticks):
+def _network(machine, pacing, run_ticks):
     from lsm_app.reservoir import lsm_network
     pops, projs = lsm_network(n=1000, rate_hz=50.0)
-    return sn.map_network(pops, projs, seed=3, pacing=pacing, run_ticks=run_ticks)
+    return sn.map_network(pops, projs, machine, seed=3, pacing=pacing, run_ticks=run_ticks)
 
 
 def _run_to_end(conn, m):
@@ -124,11 +111,12 @@ def test_stop_at_random_moments_leaves_clean_cores(fresh_board):
     with ScpConnection(fresh_board.host) as conn:
         chips = sorted(discover(conn))
         free0 = {c: (i.largest_sdram_block, i.largest_rtr_block) for c, i in discover(conn).items()}
-        ref = _network(L.PACING_FAST, 300)
+        machine = discover_machine(conn)
+        ref = _network(machine, L.PACING_FAST, 300)
         assert len({s.chip for s in ref.slices}) == 4
         before = _run_to_end(conn, ref)
         _check_clean(conn, chips, free0, "after the reference run")
-        forever = {p: _network(p, 0) for p in (L.PACING_FAST, L.PACING_REAL_TIME)}
+        forever = {p: _network(machine, p, 0) for p in (L.PACING_FAST, L.PACING_REAL_TIME)}
         for i in range(20):
             pacing = (L.PACING_FAST, L.PACING_REAL_TIME)[i % 2]
             m = forever[pacing]
@@ -167,22 +155,28 @@ def test_router_copy_write_cannot_hang_a_chip(fresh_board):
 
 
 def test_a_stuck_chip_is_reported_and_killed(fresh_board):
-    """A chip whose loop stops turning (SIGSTOP: it cannot run a line) is reported by
-    name within 5 s, killed and marked dead; SCP to it fails, the others answer."""
+    """A chip whose loop stops turning (its worker SIGSTOPped: it cannot run a line)
+    is reported by name within 5 s, with every chip of that worker, which is killed
+    and its chips marked dead; SCP to them fails, the others answer."""
     pids = _chip_pids(fresh_board)
     assert len(pids) == 4, pids
+    stuck = sorted(c for c, p in pids.items() if p == pids[(1, 1)])
     os.kill(pids[(1, 1)], signal.SIGSTOP)
     t0 = time.monotonic()
     assert _wait_for(lambda: "chip (1,1) stopped answering" in fresh_board.output(), 5.0), \
         fresh_board.output()
     assert time.monotonic() - t0 <= 5.0
+    for x, y in stuck:
+        assert f"chip ({x},{y}) stopped answering" in fresh_board.output()
     assert _wait_for(lambda: not _alive(pids[(1, 1)]), 5.0)
     with ScpConnection(fresh_board.host) as conn:
         conn.timeout, conn.retries = 0.5, 2
-        for c in ((0, 0), (0, 1), (1, 0)):
-            conn.call(*c, 0, ScpCmd.CMD_VER)
-        with pytest.raises(ScpError):
-            conn.call(1, 1, 0, ScpCmd.CMD_VER)
+        for c in pids:
+            if c not in stuck:
+                conn.call(*c, 0, ScpCmd.CMD_VER)
+        for c in stuck:
+            with pytest.raises(ScpError):
+                conn.call(*c, 0, ScpCmd.CMD_VER)
 
 
 def test_no_process_or_file_outlives_a_killed_supervisor():
@@ -194,17 +188,19 @@ def test_no_process_or_file_outlives_a_killed_supervisor():
     try:
         pids = _chip_pids(b)
         assert len(pids) == 4, pids
-        os.kill(pids[(1, 0)], signal.SIGSTOP)
+        os.kill(pids[(1, 0)], signal.SIGSTOP)          # its worker: stuck
         time.sleep(0.2)
         b.proc.kill()
         b.proc.wait(5)
-        assert _wait_for(lambda: not any(_alive(p) for p in pids.values()), 3.0), \
-            [p for p in pids.values() if _alive(p)]
+        assert _wait_for(lambda: not any(_alive(p) for p in set(pids.values())), 3.0), \
+            [p for p in set(pids.values()) if _alive(p)]
         assert set(glob.glob("/tmp/spinn_emu-*")) <= before
     finally:
-        for p in _chip_pids(b).values():
-            os.kill(p, signal.SIGKILL)
+        for p in set(_chip_pids(b).values()):
+            if _alive(p):
+                os.kill(p, signal.SIGKILL)
         b.stop()
+        b.cleanup()
 
 
 # --- 3. reverse IP tag sockets ----------------------------------------------------------------

@@ -10,6 +10,7 @@ from spinn_emu.protocol.scp import ScpRequest, encode_request
 from spinn_emu.protocol.sdp import SdpMessage
 from host_tools import controller as ctl
 from host_tools import simple_net as sn
+from host_tools.machine import discover_machine
 from host_tools.transport import ScpConnection
 
 pytestmark = pytest.mark.board
@@ -21,8 +22,9 @@ def test_pause_new_runtime_and_resume(booted_board):
     pops = [sn.Population("src", "poisson", 20, rate_hz=100.0),
             sn.Population("dst", "lif", 50, record=("spikes", "v"))]
     projs = [sn.Projection("src", "dst", 0.5, 2.0)]
-    m = sn.map_network(pops, projs, seed=2, pacing=L.PACING_FAST, run_ticks=100)
     with ScpConnection(booted_board.host) as conn:
+        m = sn.map_network(pops, projs, discover_machine(conn), seed=2, pacing=L.PACING_FAST,
+                           run_ticks=100)
         n = sn.load(conn, m, APP)
         sn.start(conn, APP)
         ctl.wait_for_state(conn, APP, CpuState.CPU_STATE_PAUSE, n, timeout=60)

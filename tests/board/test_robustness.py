@@ -22,13 +22,13 @@ SCP, which an unbooted board ignores), checks that it is still unbooted (VER
 unanswered), then boots it with a valid 3-block image through
 host_tools.transport.send_boot_image and expects VER with real coordinates.
 
-``test_killed_chip`` SIGKILLs the process of chip (1,1): SCP to (1,1) then
-times out or returns an RC_P2P_* code, the other chips keep answering VER,
-and the supervisor's output says "chip (1,1) died".
+``test_killed_chip`` SIGKILLs the worker process hosting chip (1,1): SCP to
+each chip it hosted then times out or returns an RC_P2P_* code, the other
+chips keep answering VER, and the supervisor's output names each dead chip
+("chip (1,1) died") and no other.
 
-The board's output goes to a file (FileBoard), never to a pipe that nobody
-reads while the test runs: fuzzing makes the board log a lot, and a full pipe
-would block the chip processes in write().
+The board's output goes to a file (tests/conftest.py's Board), never to a
+pipe that nobody reads while the test runs.
 
 What the fuzzer will not do, so that a failure means a defect and not a board
 legitimately reconfigured by what it was sent:
@@ -56,9 +56,6 @@ import random
 import signal
 import socket
 import struct
-import subprocess
-import sys
-import tempfile
 import time
 
 import pytest
@@ -67,7 +64,7 @@ from host_tools.transport import ScpConnection, ScpError, send_boot_image
 from spinn_emu.consts import ScpCmd, ScpRc
 from spinn_emu.protocol.boot import decode_boot
 from spinn_emu.protocol.errors import ProtocolError
-from tests.conftest import ROOT, new_host
+from tests.conftest import Board, new_host
 
 pytestmark = [pytest.mark.board, pytest.mark.slow]
 
@@ -87,58 +84,12 @@ HOST_IP = "127.0.0.1"
 P2P_CODES = {ScpRc.RC_P2P_NOREPLY, ScpRc.RC_P2P_REJECT, ScpRc.RC_P2P_BUSY, ScpRc.RC_P2P_TIMEOUT}
 
 
-# --------------------------------------------------------------------------
-# the board, with its output going to a file
-# --------------------------------------------------------------------------
-class FileBoard:
-    """Like tests/conftest.py's Board, but the board's stdout/stderr go to a file.
-
-    Fuzzing makes the board log a lot (e.g. one line per core for every refused
-    application image). Board reads its pipe only at start and stop, so a full
-    64 KB pipe would block every chip process in write() -- a hang of the test
-    harness, not of the board. A file never fills.
-    """
-
-    def __init__(self, host, booted=True):
-        self.host = host
-        self.log = tempfile.NamedTemporaryFile("w+", prefix=f"emu-{host}-", suffix=".log", delete=False)
-        cmd = [sys.executable, "-m", "spinn_emu", "boot", "--board", "spinn3", "--host", host]
-        if booted:
-            cmd.append("--booted")
-        self.proc = subprocess.Popen(cmd, stdout=self.log, stderr=subprocess.STDOUT, cwd=ROOT)
-        end = time.monotonic() + 60
-        while time.monotonic() < end and self.proc.poll() is None:
-            if "listening" in self.output():
-                return
-            time.sleep(0.05)
-        self.stop()
-        raise RuntimeError("board did not start: " + self.output())
-
-    def output(self):
-        with open(self.log.name) as f:
-            return f.read()
-
-    def stop(self):
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-        try:
-            self.proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
-        self.log.close()
-        return self.proc.returncode
-
-    def cleanup(self):
-        os.unlink(self.log.name)
-
-
 def start_board(booted=True, tries=5):
-    """A FileBoard on a fresh loopback address; another test run on this machine may
+    """A Board on a fresh loopback address; another test run on this machine may
     hold an address already (EADDRINUSE), so move on to the next one."""
     for i in range(tries):
         try:
-            return FileBoard(new_host(), booted=booted)
+            return Board(new_host(), booted=booted)
         except RuntimeError as e:
             if "Address already in use" not in str(e) or i == tries - 1:
                 raise
@@ -156,19 +107,14 @@ def _stat(pid):
     return comm, rest[0], int(rest[1]), int(rest[19])
 
 
-def chip_processes(board_pid):
-    """{(x, y): (pid, starttime)} of the board's children whose comm is "spinn_emu X,Y"."""
+def chip_processes(board):
+    """{(x, y): (pid, starttime)} of the worker processes hosting the board's chips."""
     out = {}
-    for name in os.listdir("/proc"):
-        if not name.isdigit():
-            continue
+    for c, pid in board.chip_pids().items():
         try:
-            comm, _, ppid, start = _stat(int(name))
-        except (OSError, ValueError, IndexError):
-            continue
-        if ppid == board_pid and comm.startswith("spinn_emu ") and "," in comm:
-            x, y = comm.split()[1].split(",")
-            out[(int(x), int(y))] = (int(name), start)
+            out[c] = (pid, _stat(pid)[3])
+        except OSError:
+            pass
     return out
 
 
@@ -202,12 +148,12 @@ def vm_rss_mb(pid):
 def wait_for_chips(board, timeout=10.0):
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        procs = chip_processes(board.proc.pid)
+        procs = chip_processes(board)
         if len(procs) == 4:
             return procs
         time.sleep(0.1)
-    raise AssertionError(f"expected 4 chip processes under pid {board.proc.pid}, "
-                         f"found {chip_processes(board.proc.pid)}")
+    raise AssertionError(f"expected the 4 chips' processes under pid {board.proc.pid}, "
+                         f"found {chip_processes(board)}")
 
 
 # --------------------------------------------------------------------------
@@ -625,44 +571,50 @@ def test_killed_chip():
     try:
         procs = wait_for_chips(b)
         pid, start = procs[(1, 1)]
-        assert _stat(pid)[0] == "spinn_emu 1,1"
+        dead = sorted(c for c, (p, _) in procs.items() if p == pid)
+        assert _stat(pid)[0].startswith("spinn_emu w")
         os.kill(pid, signal.SIGKILL)
         end = time.monotonic() + 5
         while alive(pid, start) and time.monotonic() < end:
             time.sleep(0.05)
-        assert not alive(pid, start), "chip (1,1) survived SIGKILL"
+        assert not alive(pid, start), "the worker of chip (1,1) survived SIGKILL"
         time.sleep(0.5)
-        # SCP to (1,1): a timeout or an RC_P2P_* code, never an answer.
+        # SCP to each dead chip: a timeout or an RC_P2P_* code, never an answer.
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         s.bind((HOST_IP, 0))
         try:
-            for seq, req in enumerate([scp(ScpCmd.CMD_VER, 1, x=1, y=1),
-                                       scp(ScpCmd.CMD_READ, 2, 0xF5007F00, 4, 2, x=1, y=1)], 1):
-                s.sendto(req, (b.host, 17893))
-                s.settimeout(3.0)
-                try:
-                    data, src = s.recvfrom(4096)
-                except socket.timeout:
-                    continue
-                assert src == (b.host, 17893)
-                assert struct.unpack_from("<H", data, 12)[0] == seq
-                assert data[10] in P2P_CODES, f"SCP to the dead chip (1,1) answered: {data.hex(' ')}"
+            seq = 0
+            for (x, y) in dead:
+                for req in (lambda q: scp(ScpCmd.CMD_VER, q, x=x, y=y),
+                            lambda q: scp(ScpCmd.CMD_READ, q, 0xF5007F00, 4, 2, x=x, y=y)):
+                    seq += 1
+                    s.sendto(req(seq), (b.host, 17893))
+                    s.settimeout(3.0)
+                    try:
+                        data, src = s.recvfrom(4096)
+                    except socket.timeout:
+                        continue
+                    assert src == (b.host, 17893)
+                    assert struct.unpack_from("<H", data, 12)[0] == seq
+                    assert data[10] in P2P_CODES, \
+                        f"SCP to the dead chip ({x},{y}) answered: {data.hex(' ')}"
         finally:
             s.close()
         # The others still answer, with their own coordinates.
+        live = [c for c in CHIPS if c not in dead]
         with ScpConnection(b.host, timeout=1.0, retries=3) as c:
-            for (x, y) in [(0, 0), (0, 1), (1, 0)]:
+            for (x, y) in live:
                 rep = c.call(x, y, 0, ScpCmd.CMD_VER, n_args=3)
                 assert ((rep.args[0] >> 24) & 0xFF, (rep.args[0] >> 16) & 0xFF) == (x, y)
             rep = c.call(255, 255, 0, ScpCmd.CMD_VER, n_args=3)
-        for c in [(0, 0), (0, 1), (1, 0)]:
+        for c in live:
             assert alive(*procs[c]), f"chip {c} died too"
         assert b.proc.poll() is None, "the supervisor exited"
     finally:
         rc = b.stop()
     out = b.output()
     b.cleanup()
-    assert "chip (1,1) died" in out, out
-    for c in ["(0,0)", "(0,1)", "(1,0)"]:
-        assert f"chip {c} died" not in out, out
+    for c in CHIPS:
+        said = f"chip ({c[0]},{c[1]}) died" in out
+        assert said == (c in dead), out
     assert rc == 0, out

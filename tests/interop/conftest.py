@@ -202,9 +202,10 @@ def _cli_env() -> Dict[str, str]:
 
 
 def emulator_command(host: str, extra_args: Sequence[str] = ()) -> List[str]:
-    """The documented CLI, run with this interpreter (the venv's)."""
-    return [sys.executable, "-m", "spinn_emu", "boot", "--board", "spinn3",
-            "--host", host, *extra_args]
+    """The documented CLI, run with this interpreter (the venv's), as the tests'
+    one launcher builds it (``--workers`` from SPINN_EMU_TEST_WORKERS)."""
+    from tests.conftest import board_command
+    return board_command(host, booted=False, extra=("--board", "spinn3", *extra_args))
 
 
 class EmulatorProcess:

@@ -27,7 +27,7 @@ def test_help():
 def test_boot_help():
     p = run("boot", "--help")
     assert p.returncode == 0, p.stderr
-    for opt in ("--host", "--booted", "--pcap", "--board"):
+    for opt in ("--host", "--booted", "--pcap", "--board", "--workers", "mesh:WxH"):
         assert opt in p.stdout
     assert "127.0.0.2" in p.stdout            # the default (127.0.0.1 is "virtual" to spinnman)
 
@@ -82,6 +82,21 @@ def test_boot_with_an_unknown_board():
     line, lines = _one_error_line(p.stderr)
     assert len(lines) == 1
     assert "spinn5" in line
+    assert "listening" not in p.stdout
+
+
+@pytest.mark.parametrize("args, names", [
+    (("--board", "mesh:0x3"), "mesh:0x3"),
+    (("--board", "mesh:3"), "mesh:WxH"),
+    (("--workers", "5"), "--workers"),
+    (("--workers", "0"), "--workers"),
+    (("--board", "mesh:3x1", "--workers", "4"), "1..3"),
+])
+def test_boot_with_a_bad_board_or_worker_count(args, names):
+    p = run("boot", *args, "--host", "127.0.0.9", timeout=20)
+    assert p.returncode != 0
+    line, lines = _one_error_line(p.stderr)
+    assert len(lines) == 1 and names in line, line
     assert "listening" not in p.stdout
 
 

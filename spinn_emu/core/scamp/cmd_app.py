@@ -123,7 +123,7 @@ def board_count(chip, ctx, app_id, app_mask, state):
     if getattr(chip, "counting", False):
         return err(ScpRc.RC_P2P_BUSY)
     rid = chip.new_id()
-    others = [c for c in C.CHIPS if c != chip.me]
+    others = [c for c in chip.machine.chips if c != chip.me]
     op = {"count": chip.count_cores(app_id, app_mask, state), "waiting": set()}
     payload = CountRequest.build(dict(req_id=rid, app_id=app_id, app_mask=app_mask, state=state))
     for c in others:

@@ -29,7 +29,7 @@ def cmd_info(chip, req, ctx):
     arg2/arg3 = largest free SDRAM / SysRAM block; data = 18 cpu states,
     eth_addr, ip_addr, parent link (7 on the root)."""
     states = bytes(chip.cpu_state(p) for p in range(C.NUM_CPUS))
-    parent = 7 if chip.is_eth else p2p_lookup(chip.p2p, *C.ETH_CHIP)
+    parent = 7 if chip.is_eth else p2p_lookup(chip.p2p, *chip.machine.eth_chip)
     ip = chip.mem.read(C.SV_BASE + 0xF0, 4)
     data = ChipInfoData.build(dict(cpu_state=states, eth_addr=0, ip_addr=ip, parent_link=parent))
     return ok(info_arg1(C.NUM_CPUS, link_bitmap(chip), chip.mc.max_free(), chip.is_eth),

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from spinn_emu import consts as C
+from spinn_emu.machine import LINK_DELTAS, Machine
 from spinn_emu.router.p2p import build_p2p_table, p2p_lookup, p2p_routes
 
 # chip-and-kernels §1.3: the SpiNN-3 partial torus, link -> neighbour
@@ -33,10 +33,20 @@ def entry(table, x, y):
 
 
 def test_emulator_topology_is_the_spec_one():
-    assert {c: tuple(sorted(ls)) for c, ls in C.SPINN3_LINKS.items()} == spec_links()
+    m = Machine.spinn3()
+    assert {c: tuple(sorted(ls)) for c, ls in m.links.items()} == spec_links()
     for chip, links in SPINN3.items():
-        for link, dest in links.items():
-            assert C.link_dest(chip[0], chip[1], link) == dest
+        for link in range(6):
+            assert m.neighbour(chip, link) == links.get(link)
+
+
+def test_a_mesh_line_has_no_wrap_around():
+    m = Machine.mesh(3, 1)
+    assert m.chips == ((0, 0), (1, 0), (2, 0))
+    assert m.links == {(0, 0): (0,), (1, 0): (0, 3), (2, 0): (3,)}
+    assert m.neighbour((0, 0), 3) is None and m.neighbour((2, 0), 0) is None
+    r = p2p_routes((0, 0), m.links, m.neighbour)
+    assert r == {(0, 0): 7, (1, 0): 0, (2, 0): 0}
 
 
 def test_columns_seen_from_00():
@@ -70,7 +80,7 @@ def test_routes_follow_shortest_paths():
     links = {(0, 0): (0,), (1, 0): (0, 3), (2, 0): (0, 3), (3, 0): (3,)}
 
     def dest(c, l):
-        dx, dy = C.LINK_DELTAS[l]
+        dx, dy = LINK_DELTAS[l]
         return c[0] + dx, c[1] + dy
     r = p2p_routes((0, 0), links, dest)
     assert r == {(0, 0): 7, (1, 0): 0, (2, 0): 0, (3, 0): 0}

@@ -491,10 +491,10 @@ def _iobuf(chip, p):
 
 @pytest.mark.parametrize("bad", [False, True], ids=["good", "bad"])
 def test_lif_image_on_a_chip(tmp_path, bad):
-    from spinn_emu.chip import Chip, ChipConfig
+    from spinn_emu.chip import ChipConfig, lone_chip
     from spinn_emu.consts import CpuState
     from spinn_emu.core.aplx import build_image
-    chip = Chip(ChipConfig(1, 1, str(tmp_path), booted=True))
+    chip = lone_chip(ChipConfig(1, 1, str(tmp_path), booted=True))
     try:
         p, app = 3, 30
         src = L.SynapticSource(SRC, MASK, rows=[[S(0, 5, 1, 0)]])

@@ -2,7 +2,7 @@
 Chip(1,1) (protocols §2.4, §3.3, §3.4.1, §3.4.11, §3.4.12, §7.1)."""
 import struct
 
-from spinn_emu.chip import Chip, ChipConfig
+from spinn_emu.chip import ChipConfig, lone_chip
 from spinn_emu.core.scamp.dispatch import scp_dispatch
 from spinn_emu.protocol.sdp import SdpMessage
 
@@ -36,7 +36,7 @@ def test_ver_names_scamp_and_reports_coordinates(scp):
 
 
 def test_ver_reports_255_255_until_ready(tmp_path):
-    c = Chip(ChipConfig(1, 1, str(tmp_path), booted=False))
+    c = lone_chip(ChipConfig(1, 1, str(tmp_path), booted=False))
     try:
         out = []
         c.route_sdp = out.append
