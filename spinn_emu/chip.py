@@ -109,6 +109,7 @@ class Chip:
         self.ready_at = 0.0 if cfg.booted else None
         self._write_sv()
 
+        self.free_running = set()      # cores whose kernel runs off the 1 kHz timer
         self.cores = [None] + [AppCore(self, p) for p in range(1, C.NUM_CPUS)]
         self.set_cpu_state(0, C.CpuState.CPU_STATE_RUN)
         self.mem.write(C.VCPU_BASE + 72, b"scamp-3".ljust(16, b"\0"))
@@ -195,6 +196,7 @@ class Chip:
 
     def set_cpu_state(self, p, state):
         self.mem.sysram[(C.VCPU_BASE & 0x7FFF) + C.VCPU_SIZE * p + VCPU_OFF_CPU_STATE] = int(state)
+        self.worker.cores_changed += 1
 
     def core_app_id(self, p):
         return self.mem.sysram[(C.VCPU_BASE & 0x7FFF) + C.VCPU_SIZE * p + VCPU_OFF_APP_ID]
@@ -234,8 +236,9 @@ class Chip:
 
     # --- application-core time base (1 kHz) ---------------------------------------
     def _tick_cores(self):
-        for core in self.cores[1:]:
-            core.timer_tick()
+        if self.free_running:
+            for core in sorted(self.free_running, key=lambda c: c.p):
+                core.timer_tick()
 
     # --- SDP routing (scamp-3.c proc_route_msg) ------------------------------------
     def route_sdp(self, msg):

@@ -58,6 +58,7 @@ import gc
 import logging
 import struct
 import time
+from collections import deque
 
 import numpy as np
 
@@ -73,7 +74,8 @@ _clock = time.thread_time
 
 # Message header: kind, sender worker, flag (TICK: sender active after this tick;
 # TABLE: this is the session's hello), tick, n_a (TICK: EXT_MC pairs; TABLE: tables),
-# n_b (TICK: delivery blocks).
+# n_b (TICK: delivery blocks; a hello: the flood id of the signal that started the
+# session, 0 if none).
 _HDR = struct.Struct("<BBBxIII")
 HDR = _HDR.size                 # 16: what follows stays 8-byte aligned
 KIND_TICK = 1                   # then n_a (chip, count) u32 pairs, then n_b blocks
@@ -131,6 +133,12 @@ class TickEngine:
         self.ticks_run = 0
         self.busy = {"tick": 0.0, "route": 0.0, "finish": 0.0}   # s of CPU per phase
         self.session_start = None
+        self._rc, self._rc_seen = [], -1
+        # the signal floods this worker has seen: a session another worker started
+        # with a signal begins here only once the same signal has arrived here too,
+        # so every chip's cores are released before the session's first tick
+        self._syncs = deque(maxlen=64)
+        self.sync = 0
         self._warm_up()
         worker.call_later(TABLE_POLL_S, self._poll_table)
 
@@ -165,6 +173,10 @@ class TickEngine:
 
     # --- session control -------------------------------------------------------
     def running_cores(self):
+        """The cores running a tick kernel, chip by chip, core by core (recomputed
+        only after a core's state or kernel changed)."""
+        if self._rc_seen == self.w.cores_changed:
+            return self._rc
         out = []
         for chip in self.chips.values():
             cores = chip.cores
@@ -174,16 +186,23 @@ class TickEngine:
                 if (k is not None and getattr(k, "lockstep", False)
                         and c.state == CpuState.CPU_STATE_RUN):
                     out.append(c)
+        self._rc, self._rc_seen = out, self.w.cores_changed
         return out
 
-    def kick(self, t0):
-        """A SYNC signal: cores may have started running; join/continue the session."""
+    def kick(self, t0, sync=0):
+        """A SYNC (or CONT) signal, carried by flood ``sync``: cores may have started
+        running; join/continue the session."""
+        if sync:
+            self._syncs.append(sync)
         if not self.in_session:
             self._enter_session()
             self.t0 = t0
             self.tick0 = self.tick
+            self.sync = sync
             log.debug("worker %d: session from tick %d", self.w.me, self.tick)
         self._schedule()
+        if not self.in_tick and self.tick in self.hellos:
+            self.begin_tick()               # another worker's hello was waiting for this signal
 
     def _enter_session(self):
         self.in_session = True
@@ -303,7 +322,7 @@ class TickEngine:
 
     def _send_tables(self, hello):
         parts = [_HDR.pack(KIND_TABLE, self.w.me, int(hello), self.tick & 0xFFFFFFFF,
-                           len(self.local), 0)]
+                           len(self.local), self.sync if hello else 0)]
         for c in self.local:
             k, m, r = self._own_table(c)
             parts += [_TABLE.pack(c, len(k)), k.astype("<u4").tobytes(),
@@ -445,6 +464,10 @@ class TickEngine:
             if not flag:
                 return
             self.hellos.setdefault(tick, set()).add(sender)
+            if not self.in_session and n_b and n_b not in self._syncs:
+                return                      # its signal has not reached us yet: kick() starts
+            if not self.in_session:
+                self.sync = n_b
         elif kind == KIND_TICK:
             pos = HDR
             ext = np.frombuffer(raw, "<u4", 2 * n_a, pos).reshape(n_a, 2) if n_a else ()

@@ -59,6 +59,7 @@ class Worker:
         self.transport = Transport(cfg.board_ns, self.me, self.n_workers)
         self.sel.register(self.transport.sock, selectors.EVENT_READ, self._on_inbox)
         self._local = deque()                       # (chip, frame) sent between our chips
+        self.cores_changed = 0                      # bumped by any core state or kernel change
         self.chips = {}                             # chip index -> Chip
         for c in m.chips:
             if self.placement[c] == self.me:

@@ -50,6 +50,21 @@ class AppCore:
         chip.set_cpu_state(p, S.CPU_STATE_IDLE)
 
     @property
+    def kernel(self):
+        return self._kernel
+
+    @kernel.setter
+    def kernel(self, k):
+        """The loaded kernel; the chip's 1 kHz timer serves only free-running ones."""
+        self._kernel = k
+        self.chip.worker.cores_changed += 1
+        free = self.chip.free_running
+        if k is not None and not getattr(k, "lockstep", False):
+            free.add(self)
+        else:
+            free.discard(self)
+
+    @property
     def state(self):
         return self.chip.cpu_state(self.p)
 

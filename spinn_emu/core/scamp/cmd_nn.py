@@ -52,8 +52,8 @@ def sync_start_time():
     return struct.pack("<d", time.monotonic() + SYNC_LEAD)
 
 
-def signal_app(chip, word, t0=None):
-    """scamp-app.c signal_app on this chip."""
+def signal_app(chip, word, t0=None, sync=0):
+    """scamp-app.c signal_app on this chip (``sync``: the flood that carried it)."""
     sig, app_mask, app_id = split_signal_word(word)
     for p in range(1, C.NUM_CPUS):
         if (chip.core_app_id(p) & app_mask) == app_id:
@@ -63,7 +63,7 @@ def signal_app(chip, word, t0=None):
         chip.sdram_heap.free_id(app_id)
         chip.mc.free_id(app_id, 1)
     if sig in (C.Signal.SIG_SYNC0, C.Signal.SIG_SYNC1, C.Signal.SIG_CONT):
-        chip.engine.kick(t0 if t0 is not None else time.monotonic())
+        chip.engine.kick(t0 if t0 is not None else time.monotonic(), sync)
 
 
 def nn_rcv(chip, nn):
@@ -75,7 +75,8 @@ def nn_rcv(chip, nn):
             chip.boot_now(extra[8:], struct.unpack("<d", extra[:8])[0])
     elif op == NnOp.SIGNAL:
         extra = bytes(nn.extra)
-        signal_app(chip, nn.data, struct.unpack("<d", extra)[0] if len(extra) == 8 else None)
+        signal_app(chip, nn.data, struct.unpack("<d", extra)[0] if len(extra) == 8 else None,
+                   nn.flood_id)
     elif op == NnOp.FFS:
         chip.ff = {"pid": nn.key, "mask": 0}
     elif op == NnOp.FFCS:
