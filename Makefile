@@ -28,11 +28,21 @@ test: $(STAMP)
 	$(PY) -m pytest -q -rs tests/spinn_emu tests/host_tools tests/board tests/interop
 	SPINN_EMU_TEST_WORKERS=4 $(PY) -m pytest -q -rs tests/board tests/interop
 
-bench: $(STAMP)
-	$(PY) -m spinn_emu.bench
+# The reference simulators live in a venv of their own, so make test never installs them.
+BENCH_VENV  := .venv-bench
+BENCH_STAMP := $(BENCH_VENV)/.installed
+
+$(BENCH_STAMP):
+	@test -x $(BENCH_VENV)/bin/python || $(PYTHON) -m venv $(BENCH_VENV)
+	$(BENCH_VENV)/bin/python -m pip install -q --upgrade pip
+	$(BENCH_VENV)/bin/python -m pip install -q "nest-simulator==3.10.0" "brian2==2.9.0" "numpy<2.3" cython
+	@touch $(BENCH_STAMP)
+
+bench: $(STAMP) $(BENCH_STAMP)
+	$(PY) -m spinn_emu.bench --ref-python $(BENCH_VENV)/bin/python
 
 emu: $(STAMP)
 	$(VENV)/bin/spinn_emu boot --board spinn3
 
 clean:
-	rm -rf $(VENV) .numba_cache .pytest_cache
+	rm -rf $(VENV) $(BENCH_VENV) .numba_cache .pytest_cache

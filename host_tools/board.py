@@ -44,9 +44,10 @@ def _die_with_parent():
 
 
 @contextlib.contextmanager
-def private_emulator(host=None, booted=False, progress=print, workers=None):
+def private_emulator(host=None, booted=False, progress=print, workers=None, on_line=None):
     """Run ``spinn_emu boot`` for the duration of the block; yield its address
-    (``host``, or the first free loopback address from 127.0.0.2)."""
+    (``host``, or the first free loopback address from 127.0.0.2). ``on_line``
+    gets each line the board prints after it started."""
     host = host or free_loopback_host()
     cmd = [sys.executable, "-m", "spinn_emu", "boot", "--board", "spinn3", "--host", host]
     if booted:
@@ -71,7 +72,8 @@ def private_emulator(host=None, booted=False, progress=print, workers=None):
         if proc.poll() is not None:
             raise BoardStartError(seen[-1] if seen else "the emulator exited at start-up")
         # keep draining its output so a full pipe never blocks the board
-        threading.Thread(target=lambda: [None for _ in proc.stdout], daemon=True).start()
+        threading.Thread(target=lambda: [on_line and on_line(ln.rstrip()) for ln in proc.stdout],
+                         daemon=True).start()
         yield host
     finally:
         if proc.poll() is None:

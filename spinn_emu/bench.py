@@ -1,14 +1,34 @@
-"""``make bench``: how fast the emulated board runs the thesis-sized network.
+"""``make bench``: the emulated board against NEST and Brian2 on the thesis network.
 
-Runs the 2000-neuron reservoir (lsm_app.reservoir, 10 Poisson inputs) on a
-private board for TICKS ticks in fast pacing, REPEATS times, and writes the
-median wall-clock time per tick (and the spike count, which must not vary)
-to docs/benchmarks.md with the command that produced it. Comparisons with
-NEST and Brian2 come with the benchmark issue.
+In one invocation on one machine, each configuration ``--repeats`` times:
+
+1. the thesis reservoir (lsm_app.reservoir: 10 Poisson inputs, 1600 + 400 LIF,
+   p = 0.05, 1 ms delays), ``--seconds`` of biological time at dt 1 ms, built the
+   same way in each simulator: the emulator in fast pacing with its default
+   workers and with ``--workers 4`` (loaded over UDP by host_tools, timed from
+   SYNC0 to the cores' PAUSE); NEST 3.10 with 1 and 2 threads; Brian2 2.9 runtime
+   (cython) and cpp_standalone (run and build time apart). Reported: wall seconds
+   per biological second (median, min-max), each as a ratio to the emulator with
+   its default workers, and each simulator's mean rate (the same work is done;
+   the reference simulators use floating point, the board s16.15);
+2. the emulator's peak resident memory (all its processes) while it runs the
+   network, and its boot time (first boot packet to VER answering ready).
+
+The reference simulators run in the bench venv (``--ref-python``, made by ``make
+bench``; ``make test`` never installs them) through ``python -m lsm_app.reference``.
+Brian2's cython target compiles on its first run: one untimed warm-up run comes
+first. Results go to docs/benchmarks.md (regenerated, with the machine and the
+exact commands) and as one JSON line on stdout. Not yet measured here (issue 7):
+60 s real time with live I/O and a stall probe, the Sharp et al. 2012 scale
+benchmark, live I/O throughput and latency.
 """
+import json
 import os
+import platform
 import statistics
+import subprocess
 import sys
+import threading
 import time
 
 from spinn_emu.cliutil import OneLineParser
@@ -22,72 +42,232 @@ from host_tools.machine import discover_machine
 from host_tools.transport import ScpConnection
 from lsm_app.reservoir import lsm_network
 
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
-def run_once(conn, app_id, ticks):
+
+def say(text):
+    print(f"bench: {text}", file=sys.stderr, flush=True)
+
+
+# --- the emulator ------------------------------------------------------------------------
+
+def _board_pids(host):
+    """The supervisor of the board on ``host`` and its worker processes."""
+    sup = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/cmdline", "rb") as f:
+                    cmd = f.read().split(b"\0")
+            except OSError:
+                continue
+            if b"spinn_emu" in cmd and b"boot" in cmd and host.encode() in cmd:
+                sup.append(int(d))
+    kids = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/stat") as f:
+                    if int(f.read().rsplit(")", 1)[1].split()[1]) in sup:
+                        kids.append(int(d))
+            except (OSError, IndexError, ValueError):
+                pass
+    return sup + kids
+
+
+def _rss_mb(pids):
+    total = 0
+    for p in pids:
+        try:
+            with open(f"/proc/{p}/status") as f:
+                for line in f:
+                    if line.startswith("VmRSS:"):
+                        total += int(line.split()[1])
+        except OSError:
+            pass
+    return total / 1024
+
+
+class _PeakRss:
+    """Samples the summed RSS of ``pids`` every 50 ms while in use."""
+
+    def __init__(self, pids):
+        self.pids, self.peak, self._stop = pids, 0.0, threading.Event()
+        self._t = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self):
+        while not self._stop.is_set():
+            self.peak = max(self.peak, _rss_mb(self.pids))
+            self._stop.wait(0.05)
+
+    def __enter__(self):
+        self._t.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._t.join()
+
+
+def run_once(conn, machine, app_id, ticks):
     pops, projs = lsm_network()
-    m = sn.map_network(pops, projs, discover_machine(conn), seed=1, pacing=L.PACING_FAST,
-                       run_ticks=ticks)
+    m = sn.map_network(pops, projs, machine, seed=1, pacing=L.PACING_FAST, run_ticks=ticks)
     n = sn.load(conn, m, app_id)
     t0 = time.monotonic()
     sn.start(conn, app_id)
     ctl.wait_for_state(conn, app_id, CpuState.CPU_STATE_PAUSE, n, timeout=600)
     wall = time.monotonic() - t0
-    spikes = len(sn.spikes(conn, m, "exc")) + len(sn.spikes(conn, m, "inh"))
+    n_spikes = len(sn.spikes(conn, m, "exc")) + len(sn.spikes(conn, m, "inh"))
     ctl.stop_application(conn, app_id)
-    return wall, spikes
+    n_neurons = m.pops["exc"].size + m.pops["inh"].size
+    return wall, n_spikes, n_spikes / n_neurons / (ticks / 1000)
+
+
+def bench_emulator(workers, repeats, seconds, phases=False):
+    from spinn_emu.supervisor import default_workers
+    label = f"spinn_emu --workers {workers or default_workers()}" + (" (default)" if not workers
+                                                                     else "")
+    ticks = int(round(1000 * seconds))
+    walls, rates, spikes = [], [], set()
+    lines = []
+    with private_emulator(progress=say, workers=workers,
+                          on_line=lines.append if phases else None) as host:
+        pids = _board_pids(host)
+        t0 = time.monotonic()
+        boot(host, progress=lambda t: None)
+        boot_s = time.monotonic() - t0
+        with ScpConnection(host) as conn, _PeakRss(pids) as rss:
+            machine = discover_machine(conn)
+            for i in range(repeats):
+                wall, n_spikes, rate = run_once(conn, machine, 40 + i, ticks)
+                walls.append(wall / seconds)
+                rates.append(rate)
+                spikes.add(n_spikes)
+                say(f"{label}, run {i + 1}: {wall:.3f} s for {seconds:g} s, {n_spikes} spikes")
+                time.sleep(0.2)
+                for ln in lines:                        # the workers' per-session timing
+                    if "ticks in" in ln:
+                        say(f"  {ln.removeprefix('spinn_emu: ')}")
+                lines.clear()
+    return dict(config=label, per_bio_s=walls, rate_hz=statistics.median(rates),
+                build_s=None, boot_s=boot_s, peak_rss_mb=rss.peak, spikes=sorted(spikes),
+                command=f"spinn_emu boot{f' --workers {workers}' if workers else ''} + "
+                        f"host_tools.simple_net, {ticks} ticks, fast pacing")
+
+
+# --- the reference simulators ---------------------------------------------------------------
+
+def bench_reference(python, args, repeats, seconds, warm_up=False):
+    cmd = [python, "-m", "lsm_app.reference", *args, "--seconds", str(seconds)]
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    runs = []
+    for i in range(repeats + int(warm_up)):
+        r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT, timeout=1800)
+        if r.returncode != 0:
+            tail = (r.stderr.strip().splitlines() or ["no output"])[-1]
+            raise RuntimeError(f"{' '.join(cmd[1:])} failed: {tail}")
+        res = json.loads(r.stdout.strip().splitlines()[-1])
+        if warm_up and i == 0:
+            say(f"{' '.join(args)}: warm-up run (compiles), not counted")
+            continue
+        runs.append(res)
+        say(f"{' '.join(args)}, run {len(runs)}: {res['run_s']:.3f} s for {seconds:g} s, "
+            f"{res['rate_hz']:.1f} Hz")
+    return dict(config=" ".join(args), per_bio_s=[r["run_s"] / seconds for r in runs],
+                rate_hz=statistics.median(r["rate_hz"] for r in runs),
+                build_s=statistics.median(r["build_s"] for r in runs),
+                command=f"python -m lsm_app.reference {' '.join(args)} --seconds {seconds:g}")
+
+
+# --- report ------------------------------------------------------------------------------
+
+def _machine():
+    model = "?"
+    try:
+        with open("/proc/cpuinfo") as f:
+            model = next(ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return f"{os.cpu_count()} cores ({model}), Python {platform.python_version()}, {platform.system()}"
+
+
+def report(rows, args, path):
+    base = statistics.median(rows[0]["per_bio_s"])
+    cmd = (f"make bench (python -m spinn_emu.bench --repeats {args.repeats} --seconds "
+           f"{args.seconds:g})")
+    lines = [
+        "# Benchmarks", "",
+        f"Command: `{cmd}`, on {time.strftime('%Y-%m-%d')}; machine: {_machine()}.", "",
+        f"The thesis reservoir (10 Poisson inputs at 50 Hz, 1600 + 400 LIF, p = 0.05, "
+        f"~202 k synapses, 1 ms delays), {args.seconds:g} s biological at dt 1 ms, "
+        f"{args.repeats} runs each. Wall seconds per biological second (median, min-max); "
+        f"ratio = that / the emulator with its default workers (below 1: faster than it).", "",
+        "| configuration | wall s per bio s | min-max | ratio | mean rate (Hz) | build s |",
+        "|---|---|---|---|---|---|"]
+    for r in rows:
+        med = statistics.median(r["per_bio_s"])
+        build = "" if r.get("build_s") is None else f"{r['build_s']:.2f}"
+        lines.append(f"| {r['config']} | {med:.4f} | {min(r['per_bio_s']):.4f}-"
+                     f"{max(r['per_bio_s']):.4f} | {med / base:.2f} | {r['rate_hz']:.1f} | "
+                     f"{build} |")
+    lines += ["", "Commands:", ""] + [f"- {r['config']}: `{r['command']}`" for r in rows]
+    emu = [r for r in rows if "boot_s" in r]
+    lines += ["", "| emulator | peak RSS, all processes (MB) | boot (first boot packet to VER "
+              "ready, s) | spikes (every run) |", "|---|---|---|---|"]
+    for r in emu:
+        lines.append(f"| {r['config']} | {r['peak_rss_mb']:.0f} | {r['boot_s']:.2f} | "
+                     f"{', '.join(map(str, r['spikes']))} |")
+    lines += ["", "The reference simulators compute in floating point and draw their own "
+              "Poisson inputs and connections (same rules, same seed for numpy), so their "
+              "spikes differ from the board's; the mean rates show the same work is done. "
+              "Not measured yet (issue 7): 60 s real time with live I/O and a stall probe, "
+              "the Sharp et al. 2012 scale benchmark, live I/O throughput and latency.", ""]
+    with open(path, "w") as f:
+        f.write("\n".join(lines))
 
 
 def main(argv=None):
     ap = OneLineParser(prog="python -m spinn_emu.bench", description=__doc__)
-    ap.add_argument("--ticks", type=int, default=2000)
+    ap.add_argument("--seconds", type=float, default=2.0, help="biological seconds per run")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--workers", default="default,4",
-                    help="comma-separated worker counts to run the board with (default: "
-                         "the board's default, then 4)")
+                    help="comma-separated worker counts for the emulator ('default' or N)")
+    ap.add_argument("--ref-python", metavar="PYTHON",
+                    help="interpreter with nest-simulator 3.10 and brian2 2.9 (make bench's "
+                         ".venv-bench); without it only the emulator is measured")
+    ap.add_argument("--phases", action="store_true",
+                    help="print each worker's CPU per tick by phase (tick, route, finish) "
+                         "after each emulator run (the board's SPINN_EMU_DEBUG timing)")
     ap.add_argument("--out", default="docs/benchmarks.md")
     args = ap.parse_args(argv)
+    if args.phases:
+        os.environ["SPINN_EMU_DEBUG"] = "1"             # inherited by the private boards
     try:
         configs = [None if w == "default" else int(w) for w in args.workers.split(",")]
     except ValueError:
         ap.error(f"--workers {args.workers!r}: expected numbers or 'default', comma-separated")
-    from spinn_emu.supervisor import default_workers
-    rows, counts = [], set()
-    for workers in configs:
-        walls = []
-        label = f"{workers or default_workers()}{' (default)' if workers is None else ''}"
-        with private_emulator(progress=lambda t: print(f"bench: {t}", flush=True),
-                              workers=workers) as host:
-            boot(host, progress=lambda t: None)
-            with ScpConnection(host) as conn:
-                for i in range(args.repeats):
-                    wall, spikes = run_once(conn, 40 + i, args.ticks)
-                    walls.append(wall)
-                    counts.add(spikes)
-                    print(f"bench: workers {label}, run {i + 1}: {args.ticks} ticks in "
-                          f"{wall:.2f} s ({1000 * wall / args.ticks:.3f} ms/tick), "
-                          f"{spikes} spikes", flush=True)
-        rows.append((label, walls))
-    cmd = (f"make bench  (python -m spinn_emu.bench --ticks {args.ticks} --repeats "
-           f"{args.repeats} --workers {args.workers})")
-    text = (f"# Benchmarks\n\nCommand: `{cmd}`, on {time.strftime('%Y-%m-%d')}, "
-            f"{os.cpu_count()} cores.\n\n"
-            "2000-neuron LIF reservoir, p = 0.05, 10 Poisson inputs, fast pacing.\n\n"
-            "| workers | ticks | runs | median wall time | per tick (median, min-max) | "
-            "spikes (every run) |\n|---|---|---|---|---|---|\n")
-    for label, walls in rows:
-        med = statistics.median(walls)
-        text += (f"| {label} | {args.ticks} | {args.repeats} | {med:.2f} s | "
-                 f"{1000 * med / args.ticks:.3f} ms ({1000 * min(walls) / args.ticks:.3f}-"
-                 f"{1000 * max(walls) / args.ticks:.3f}) | "
-                 f"{', '.join(map(str, sorted(counts)))} |\n")
-        print(f"bench: workers {label}: median {1000 * med / args.ticks:.3f} ms/tick")
-    text += ("\nReal time means 1.000 ms per tick; see tests/board/test_realtime.py for the "
-             "paced run with live I/O and its overrun count.\n")
-    with open(args.out, "w") as f:
-        f.write(text)
-    print(f"bench: wrote {args.out}")
-    return 0 if len(counts) == 1 else 1
+    if args.repeats < 1 or args.seconds <= 0:
+        ap.error("--repeats must be >= 1 and --seconds > 0")
+    rows = [bench_emulator(w, args.repeats, args.seconds, args.phases) for w in configs]
+    if args.ref_python:
+        py = args.ref_python
+        rows.append(bench_reference(py, ["nest", "--threads", "1"], args.repeats, args.seconds))
+        rows.append(bench_reference(py, ["nest", "--threads", "2"], args.repeats, args.seconds))
+        rows.append(bench_reference(py, ["brian2", "--target", "cython"], args.repeats,
+                                    args.seconds, warm_up=True))
+        rows.append(bench_reference(py, ["brian2", "--target", "cpp_standalone"], args.repeats,
+                                    args.seconds))
+    report(rows, args, args.out)
+    say(f"wrote {args.out}")
+    print(json.dumps({"machine": _machine(), "seconds": args.seconds, "results": [
+        {k: v for k, v in r.items() if k != "command"} for r in rows]}))
+    spikes = {tuple(r["spikes"]) for r in rows if "spikes" in r}
+    return 0 if len(spikes) == 1 and all(len(s) == 1 for s in spikes) else 1
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except (RuntimeError, OSError) as e:
+        print(f"bench: error: {e}", file=sys.stderr)
+        sys.exit(1)
