@@ -181,7 +181,7 @@ class Chip:
 
     def boot_now(self, boot_bytes=b"", ready_at=None):
         """Booted now; VER reports real coordinates from ``ready_at`` (a
-        CLOCK_MONOTONIC time, shared by the chip processes, so that the whole
+        CLOCK_MONOTONIC time, shared by the worker processes, so that the whole
         board becomes ready at the same moment)."""
         if self.booted:
             return

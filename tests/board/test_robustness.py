@@ -10,9 +10,9 @@ short sleep every PACE_EVERY datagrams, and every BARRIER_EVERY datagrams a
 VER that must be answered before more are sent, so the board works through
 the load; the kernel's drop counter for the board's socket (/proc/net/udp)
 must stay below MAX_KERNEL_DROPS of what was sent. Half way and at the end:
-VER answers with the real coordinates on all four chips, the four chip
-processes (children of the board in /proc with comm "spinn_emu X,Y") are
-the same live processes, and each one's VmRSS stays below RSS_LIMIT_MB and
+VER answers with the real coordinates on all four chips, the worker
+processes hosting them (children of the board in /proc with comm
+"spinn_emu wN") are the same live processes, and each one's VmRSS stays below RSS_LIMIT_MB and
 grows by at most RSS_GROWTH_MB between the two checks. The board's output
 must never mention "died".
 
@@ -127,14 +127,14 @@ def alive(pid, start):
 
 
 def udp_drops(host, port):
-    """The kernel's drop counter of the UDP socket bound to host:port (/proc/net/udp)."""
+    """The kernel's drop counters of the UDP sockets bound to host:port (/proc/net/udp),
+    summed (17893 is two sockets of one SO_REUSEPORT group, docs/board.md)."""
     want = "%08X:%04X" % (struct.unpack("<I", socket.inet_aton(host))[0], port)
     with open("/proc/net/udp") as f:
-        for line in f.readlines()[1:]:
-            fields = line.split()
-            if fields[1] == want:
-                return int(fields[-1])
-    raise AssertionError(f"no UDP socket on {host}:{port} in /proc/net/udp")
+        drops = [int(line.split()[-1]) for line in f.readlines()[1:]
+                 if line.split()[1] == want]
+    assert drops, f"no UDP socket on {host}:{port} in /proc/net/udp"
+    return sum(drops)
 
 
 def vm_rss_mb(pid):
@@ -404,7 +404,7 @@ def drain(sock, rcs=None):
 
 
 def check_board(board, procs, label):
-    """VER with real coordinates on every chip; the same four chip processes alive.
+    """VER with real coordinates on every chip; the same worker processes alive.
     -> {(x, y): VmRSS in MB}."""
     assert board.proc.poll() is None, f"{label}: the board exited: {board.output()}"
     seen = ver_everywhere(board.host)

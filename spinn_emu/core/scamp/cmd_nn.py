@@ -47,7 +47,7 @@ SYNC_LEAD = 0.010      # s between a SYNC signal leaving the root and tick 0 eve
 
 
 def sync_start_time():
-    """The common start time (CLOCK_MONOTONIC, shared by the chip processes)
+    """The common start time (CLOCK_MONOTONIC, shared by the worker processes)
     carried by a signal flood, for the tick engine's pacing."""
     return struct.pack("<d", time.monotonic() + SYNC_LEAD)
 
