@@ -22,7 +22,7 @@ import time
 from collections import deque
 from dataclasses import dataclass, field
 
-from spinn_emu.fabric import TO_WORKER, FrameKind, Transport
+from spinn_emu.fabric import TO_WORKER, FrameKind, RawFrame, Transport
 from spinn_emu.machine import Machine
 
 log = logging.getLogger("spinn_emu.worker")
@@ -120,7 +120,6 @@ class Worker:
             log.exception("worker %d: bad frame kind %s", self.me, fr.kind)
 
     def _deliver_local(self):
-        from spinn_emu.fabric import RawFrame
         q = self._local
         for _ in range(LOCAL_BATCH):
             if not q:
