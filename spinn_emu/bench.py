@@ -37,9 +37,9 @@ from spinn_emu.protocol import sdram_layout as L
 from host_tools import controller as ctl
 from host_tools import simple_net as sn
 from host_tools.board import private_emulator
-from host_tools.boot import boot
+from host_tools.boot import spinn3_boot_image, version
 from host_tools.machine import discover_machine
-from host_tools.transport import ScpConnection
+from host_tools.transport import ScpConnection, ScpError, send_boot_image
 from lsm_app.reservoir import lsm_network
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -109,6 +109,22 @@ class _PeakRss:
         self._t.join()
 
 
+def _boot_time(host):
+    """(first boot packet -> VER ready, last boot packet -> VER ready) in seconds."""
+    t0 = time.monotonic()
+    send_boot_image(host, spinn3_boot_image())
+    t1 = time.monotonic()
+    with ScpConnection(host, timeout=0.02, retries=1) as conn:
+        while time.monotonic() - t0 < 30:
+            try:
+                if version(conn)[0] != 255:
+                    t2 = time.monotonic()
+                    return t2 - t0, t2 - t1
+            except ScpError:
+                pass
+    raise RuntimeError(f"the board at {host} did not boot within 30 s")
+
+
 def run_once(conn, machine, app_id, ticks):
     pops, projs = lsm_network()
     m = sn.map_network(pops, projs, machine, seed=1, pacing=L.PACING_FAST, run_ticks=ticks)
@@ -133,9 +149,7 @@ def bench_emulator(workers, repeats, seconds, phases=False):
     with private_emulator(progress=say, workers=workers,
                           on_line=lines.append if phases else None) as host:
         pids = _board_pids(host)
-        t0 = time.monotonic()
-        boot(host, progress=lambda t: None)
-        boot_s = time.monotonic() - t0
+        boot_s, ready_s = _boot_time(host)
         with ScpConnection(host) as conn, _PeakRss(pids) as rss:
             machine = discover_machine(conn)
             for i in range(repeats):
@@ -150,7 +164,8 @@ def bench_emulator(workers, repeats, seconds, phases=False):
                         say(f"  {ln.removeprefix('spinn_emu: ')}")
                 lines.clear()
     return dict(config=label, per_bio_s=walls, rate_hz=statistics.median(rates),
-                build_s=None, boot_s=boot_s, peak_rss_mb=rss.peak, spikes=sorted(spikes),
+                build_s=None, boot_s=boot_s, ready_after_last_packet_s=ready_s,
+                peak_rss_mb=rss.peak, spikes=sorted(spikes),
                 command=f"spinn_emu boot{f' --workers {workers}' if workers else ''} + "
                         f"host_tools.simple_net, {ticks} ticks, fast pacing")
 
@@ -212,11 +227,15 @@ def report(rows, args, path):
                      f"{build} |")
     lines += ["", "Commands:", ""] + [f"- {r['config']}: `{r['command']}`" for r in rows]
     emu = [r for r in rows if "boot_s" in r]
-    lines += ["", "| emulator | peak RSS, all processes (MB) | boot (first boot packet to VER "
-              "ready, s) | spikes (every run) |", "|---|---|---|---|"]
+    lines += ["", "| emulator | peak RSS, all processes (MB) | boot: first packet to VER "
+              "ready (s) | last packet to VER ready (s) | spikes (every run) |",
+              "|---|---|---|---|---|"]
     for r in emu:
         lines.append(f"| {r['config']} | {r['peak_rss_mb']:.0f} | {r['boot_s']:.2f} | "
+                     f"{r['ready_after_last_packet_s']:.2f} | "
                      f"{', '.join(map(str, r['spikes']))} |")
+    lines += ["", "Boot: host_tools' 28-block SC&MP image sent 10 ms apart (as spinnman "
+              "paces it), then VER polled every 20 ms until it answers with real coordinates."]
     lines += ["", "The reference simulators compute in floating point and draw their own "
               "Poisson inputs and connections (same rules, same seed for numpy), so their "
               "spikes differ from the board's; the mean rates show the same work is done. "
