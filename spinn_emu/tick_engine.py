@@ -219,12 +219,16 @@ class TickEngine:
             gc.unfreeze()
             self._frozen = False
 
-    def _pacing(self, cores):
-        if not cores:
+    @staticmethod
+    def _pacing(cores):
+        """None (no running core), 0.0 (fast) or the tick period in s; a core whose
+        kernel failed in this tick no longer counts."""
+        kernels = [c.kernel for c in cores if c.kernel is not None]
+        if not kernels:
             return None
-        if any(c.kernel.fast for c in cores):
+        if any(k.fast for k in kernels):
             return 0.0
-        return max(c.kernel.timer_period_us for c in cores) / 1e6
+        return max(k.timer_period_us for k in kernels) / 1e6
 
     def _schedule(self, cores=None):
         if not self.in_session or self.in_tick or self._timer is not None:
