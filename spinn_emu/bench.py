@@ -17,10 +17,15 @@ In one invocation on one machine, each configuration ``--repeats`` times:
 The reference simulators run in the bench venv (``--ref-python``, made by ``make
 bench``; ``make test`` never installs them) through ``python -m lsm_app.reference``.
 Brian2's cython target compiles on its first run: one untimed warm-up run comes
-first. Results go to docs/benchmarks.md (regenerated, with the machine and the
+first. 3. real time: ``--real-time`` seconds (default 60) of the reservoir paced at 1 ms per
+   tick with live input (raw EIEIO from a plain socket, 1,000 events/s) and live
+   output, overruns counted as sPyNNaker does (provenance), the lateness of each
+   tick as the output client sees it, and the machine's own stalls from an
+   independent probe process in the same run.
+
+Results go to docs/benchmarks.md (regenerated, with the machine and the
 exact commands) and as one JSON line on stdout. Not yet measured here (issue 7):
-60 s real time with live I/O and a stall probe, the Sharp et al. 2012 scale
-benchmark, live I/O throughput and latency.
+the Sharp et al. 2012 scale benchmark, live I/O throughput and latency.
 """
 import json
 import os
@@ -170,6 +175,100 @@ def bench_emulator(workers, repeats, seconds, phases=False):
                         f"host_tools.simple_net, {ticks} ticks, fast pacing")
 
 
+# --- real time ----------------------------------------------------------------------------
+
+_PROBE = r"""
+import sys, time
+secs, gaps = float(sys.argv[1]), []
+end = time.perf_counter() + secs
+last = time.perf_counter()
+while last < end:
+    now = time.perf_counter()
+    if now - last > 0.001:
+        gaps.append(now - last)
+    last = now
+print(len(gaps), sum(gaps), max(gaps, default=0.0))
+"""
+
+
+def bench_real_time(seconds, rate_events):
+    """The reservoir paced in real time for ``seconds`` with live input (raw EIEIO from a
+    plain socket to a reverse IP tag of the injector) and live output (the gatherer's
+    EIEIO through a stripping IP tag), beside an independent busy-loop probe process
+    counting the machine's own stalls (> 1 ms without running)."""
+    import socket
+    import struct
+    from spinn_emu.consts import ScpCmd
+    from spinn_emu.protocol.eieio import decode_eieio
+    ticks = int(seconds * 1000)
+    rx_port = 23456
+    with private_emulator(progress=say) as host:
+        send_boot_image(host, spinn3_boot_image())
+        with ScpConnection(host) as conn:
+            while True:
+                try:
+                    if version(conn)[0] != 255:
+                        break
+                except ScpError:
+                    pass
+            pops, projs = lsm_network(inputs="injector", live_out=True)
+            m = sn.map_network(pops, projs, discover_machine(conn), seed=9,
+                               pacing=L.PACING_REAL_TIME, run_ticks=ticks)
+            out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            out.bind(("127.0.0.1", 0))
+            out.setblocking(False)
+            ctl.iptag_set(conn, m.live_tag, "127.0.0.1", out.getsockname()[1], strip=True)
+            n = sn.load(conn, m, 60)
+            (x, y), p = next((s.chip, s.core) for s in m.slices if s.pop.model == "injector")
+            conn.call(0, 0, 0, ScpCmd.CMD_IPTAG, (1 << 29) | (1 << 28) | (1 << 16) | (1 << 13)
+                      | (p << 8) | 2, (x << 24) | (y << 16) | rx_port, 0, n_args=1)
+            probe = subprocess.Popen([sys.executable, "-c", _PROBE, str(seconds + 1)],
+                                     stdout=subprocess.PIPE, text=True)
+            sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            sn.start(conn, 60)
+            t0 = time.monotonic()
+            period = 0.01
+            per_packet = max(1, int(rate_events * period))
+            sent = received = 0
+            last_tick = {}                       # tick -> first arrival of its output
+            nxt = t0
+            while time.monotonic() - t0 < seconds + 0.5:
+                now = time.monotonic()
+                if now >= nxt:
+                    ids = [(sent + k) % 10 for k in range(per_packet)]
+                    sender.sendto(struct.pack(f"<BB{len(ids)}H", len(ids), 0, *ids),
+                                  (host, rx_port))
+                    sent += len(ids)
+                    nxt += period
+                try:
+                    raw = out.recv(4096)
+                except BlockingIOError:
+                    time.sleep(0.0002)
+                    continue
+                msg = decode_eieio(raw)
+                received += len(msg.keys)
+                last_tick.setdefault(msg.payload_prefix, time.monotonic())
+            ctl.wait_for_state(conn, 60, CpuState.CPU_STATE_PAUSE, n - 2, timeout=120)
+            prov = sn.provenance(conn, m, "exc") + sn.provenance(conn, m, "inh")
+            ctl.stop_application(conn, 60)
+            n_gaps, gap_s, gap_max = probe.communicate(timeout=30)[0].split()
+    overruns = max(q["timer_tic_has_overrun"] for q in prov)
+    ran = max(q["ticks_run"] for q in prov)
+    # lateness of each tick's end as a live-output client sees it: arrival of its first
+    # output packet less the earliest consistent schedule (t_start + (T + 1) ms)
+    ts = sorted(last_tick)
+    arr = [last_tick[t] for t in ts]
+    start = min(a - (t + 1) / 1000 for t, a in zip(ts, arr)) if ts else 0.0
+    late = sorted(a - start - (t + 1) / 1000 for t, a in zip(ts, arr))
+    pct = (lambda q: 1000 * late[min(len(late) - 1, int(q * len(late)))]) if late else \
+        (lambda q: float("nan"))
+    return dict(seconds=seconds, ticks_run=ran, overrun_ticks=overruns,
+                overrun_pct=100.0 * overruns / max(ran, 1), events_in=sent, spikes_out=received,
+                lateness_ms={"p50": pct(0.5), "p99": pct(0.99), "max": pct(1.0)},
+                output_ticks_seen=len(ts), probe_stalls=int(n_gaps),
+                probe_stalled_ms=1000 * float(gap_s), probe_max_stall_ms=1000 * float(gap_max))
+
+
 # --- the reference simulators ---------------------------------------------------------------
 
 def bench_reference(python, args, repeats, seconds, warm_up=False):
@@ -206,10 +305,10 @@ def _machine():
     return f"{os.cpu_count()} cores ({model}), Python {platform.python_version()}, {platform.system()}"
 
 
-def report(rows, args, path):
+def report(rows, args, path, rt=None):
     base = statistics.median(rows[0]["per_bio_s"])
     cmd = (f"make bench (python -m spinn_emu.bench --repeats {args.repeats} --seconds "
-           f"{args.seconds:g})")
+           f"{args.seconds:g} --real-time {args.real_time:g} --ref-python .venv-bench/bin/python)")
     lines = [
         "# Benchmarks", "",
         f"Command: `{cmd}`, on {time.strftime('%Y-%m-%d')}; machine: {_machine()}.", "",
@@ -236,11 +335,26 @@ def report(rows, args, path):
                      f"{', '.join(map(str, r['spikes']))} |")
     lines += ["", "Boot: host_tools' 28-block SC&MP image sent 10 ms apart (as spinnman "
               "paces it), then VER polled every 20 ms until it answers with real coordinates."]
+    if rt:
+        la = rt["lateness_ms"]
+        lines += ["", f"## Real time with live I/O ({rt['seconds']:g} s)", "",
+                  f"`--real-time {rt['seconds']:g}`: the reservoir with its 10 inputs as a live "
+                  f"injector fed raw EIEIO from a plain UDP socket (one packet every 10 ms, "
+                  f"{rt['events_in']} events in all) and every reservoir spike sent live to a "
+                  f"listening socket ({rt['spikes_out']} received), paced at 1 ms per tick, "
+                  f"the default workers; beside it an independent busy-loop probe process.", "",
+                  "| ticks run | overrun ticks (sPyNNaker's count, worst core) | tick lateness "
+                  "seen by the output client p50 / p99 / max (ms) | probe: stalls > 1 ms, "
+                  "total, longest (ms) |", "|---|---|---|---|",
+                  f"| {rt['ticks_run']} | {rt['overrun_ticks']} ({rt['overrun_pct']:.2f} %) | "
+                  f"{la['p50']:.2f} / {la['p99']:.2f} / {la['max']:.2f} | "
+                  f"{rt['probe_stalls']}, {rt['probe_stalled_ms']:.0f}, "
+                  f"{rt['probe_max_stall_ms']:.1f} |"]
     lines += ["", "The reference simulators compute in floating point and draw their own "
               "Poisson inputs and connections (same rules, same seed for numpy), so their "
               "spikes differ from the board's; the mean rates show the same work is done. "
-              "Not measured yet (issue 7): 60 s real time with live I/O and a stall probe, "
-              "the Sharp et al. 2012 scale benchmark, live I/O throughput and latency.", ""]
+              "Not measured yet (issue 7): the Sharp et al. 2012 scale benchmark, live I/O "
+              "throughput and latency.", ""]
     with open(path, "w") as f:
         f.write("\n".join(lines))
 
@@ -254,6 +368,8 @@ def main(argv=None):
     ap.add_argument("--ref-python", metavar="PYTHON",
                     help="interpreter with nest-simulator 3.10 and brian2 2.9 (make bench's "
                          ".venv-bench); without it only the emulator is measured")
+    ap.add_argument("--real-time", type=float, default=60.0, metavar="S",
+                    help="seconds of the paced run with live I/O (0: skip it)")
     ap.add_argument("--phases", action="store_true",
                     help="print each worker's CPU per tick by phase (tick, route, finish) "
                          "after each emulator run (the board's SPINN_EMU_DEBUG timing)")
@@ -276,10 +392,11 @@ def main(argv=None):
                                     args.seconds, warm_up=True))
         rows.append(bench_reference(py, ["brian2", "--target", "cpp_standalone"], args.repeats,
                                     args.seconds))
-    report(rows, args, args.out)
+    rt = bench_real_time(args.real_time, 1000) if args.real_time else None
+    report(rows, args, args.out, rt)
     say(f"wrote {args.out}")
     print(json.dumps({"machine": _machine(), "seconds": args.seconds, "results": [
-        {k: v for k, v in r.items() if k != "command"} for r in rows]}))
+        {k: v for k, v in r.items() if k != "command"} for r in rows], "real_time": rt}))
     spikes = {tuple(r["spikes"]) for r in rows if "spikes" in r}
     return 0 if len(spikes) == 1 and all(len(s) == 1 for s in spikes) else 1
 
