@@ -93,8 +93,11 @@ class Ethernet:
         self.chip = chip
         self.host = host
         chip.iptags = self.tags = IpTagTable()
-        self.scp, self.scp_app = _scp_sockets(host)
+        # 54321 first: it is bound exclusively, so a second board on a busy address
+        # fails here before its 17893 sockets could join the first board's
+        # SO_REUSEPORT group
         self.boot = _udp(host, C.BOOT_PORT)
+        self.scp, self.scp_app = _scp_sockets(host)
         self.reverse = {}                        # rx_port -> socket
         self.dedupe = OrderedDict()              # (ip, port, bytes) -> [expiry, reply|None]
         self.pcap = PcapWriter(pcap_path) if pcap_path else None
