@@ -213,10 +213,8 @@ class Chip:
     def call_later(self, delay, fn, *args):
         return self.worker.call_later(delay, fn, *args)
 
-    @staticmethod
-    def cancel(handle):
-        if handle is not None:
-            handle[4] = False
+    def cancel(self, handle):
+        self.worker.cancel(handle)
 
     def call_every(self, period, fn):
         def again():

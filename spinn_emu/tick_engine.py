@@ -409,11 +409,8 @@ class TickEngine:
                 deltas[:] = 0
                 rec, start = mc_board_route(keys, pls, flags, src, nb, off, tk, tm, tr,
                                             self.chips[src].rtr.counters, deltas, MAX_BOARD_HOPS)
-                start = start.tolist()
-                for d in range(self.n_chips):
-                    a, b = start[d], start[d + 1]
-                    if b > a:
-                        blocks.setdefault(d, []).append((src, rec[a:b]))
+                for d in np.flatnonzero(np.diff(start)).tolist():   # chips reached only
+                    blocks.setdefault(d, []).append((src, rec[start[d]:start[d + 1]]))
                 for d in np.flatnonzero(deltas).tolist():
                     ext[d] = ext.get(d, 0) + int(deltas[d])
         self.blocks = blocks

@@ -87,10 +87,6 @@ class Worker:
             return True
         return self.transport.send(w, frame)
 
-    def chip_alive(self, chip):
-        w = self.placement.get(chip)
-        return w is not None and (w == self.me or w not in self.transport.dead)
-
     def beat(self, grace=0.0):
         """Tell the supervisor this loop is alive (every turn), or that the work
         about to start may legitimately hold it for up to ``grace`` seconds

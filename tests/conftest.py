@@ -32,6 +32,15 @@ def die_with_parent():
     ctypes.CDLL(None).prctl(1, signal.SIGTERM, 0, 0, 0)
 
 
+def pid_alive(pid):
+    """Is process ``pid`` there and not a zombie (/proc/PID/stat)?"""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
 def board_command(host, booted=True, pcap=None, extra=(), workers=WORKERS):
     cmd = [sys.executable, "-m", "spinn_emu", "boot", "--host", host]
     if booted:

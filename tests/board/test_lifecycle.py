@@ -12,6 +12,7 @@ import time
 import pytest
 
 from host_tools.board import free_loopback_host
+from tests.conftest import pid_alive as alive
 
 pytestmark = pytest.mark.board
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -29,14 +30,6 @@ def children(pid):
             except (OSError, IndexError):
                 pass
     return out
-
-
-def alive(pid):
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
 
 
 def start(host, *extra):

@@ -37,6 +37,7 @@ from host_tools.loader import load_regions, population_regions
 from host_tools.machine import chip_info, discover, discover_machine
 from host_tools.transport import ScpConnection, ScpError
 from tests.conftest import Board, new_host
+from tests.conftest import pid_alive as _alive
 
 pytestmark = pytest.mark.board
 
@@ -48,14 +49,6 @@ APP = 33
 def _chip_pids(board):
     """{(x, y): pid of the worker process hosting it}."""
     return board.chip_pids()
-
-
-def _alive(pid):
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
 
 
 def _wait_for(cond, timeout, step=0.05):
