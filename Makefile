@@ -5,7 +5,11 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
 # Numba's on-disk cache lives in the project, so a second run does not recompile.
-export NUMBA_CACHE_DIR := $(CURDIR)/.numba_cache
+# One directory per state of the sources: numba checks only the file of a cached
+# function, not those of the functions it calls (a batch call would keep running a
+# kernel that was since changed).
+SRC_HASH := $(shell cat $$(find spinn_emu -name '*.py' | sort) 2>/dev/null | sha1sum | cut -c1-12)
+export NUMBA_CACHE_DIR := $(CURDIR)/.numba_cache/$(SRC_HASH)
 
 .PHONY: demo test bench emu clean
 

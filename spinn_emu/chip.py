@@ -91,7 +91,7 @@ class Chip:
 
         self.mem = Memory()
         self.mc = McTable()
-        self.rtr = RouterRegisters()
+        self.rtr = RouterRegisters(regs=worker.router_regs[worker.chip_slot[self.index]])
         self.p2p = build_p2p_table(p2p_routes(me, m.links, m.neighbour))
         self.mem.map_device(C.RTR_BASE_BUF, self.rtr.regs, self.rtr.on_write)
         self.mem.map_device(C.RTR_BASE_BUF + 0x4000, self.mc.route, self.mc.touched)

@@ -58,6 +58,59 @@ class Memory:
         self._overlays.insert(i, entry)
         self._ov_starts.insert(i, base)
 
+    def unmap_device(self, base):
+        """Remove the overlay mapped at ``base``; returns its u8 view."""
+        i = self._ov_starts.index(base)
+        self._ov_starts.pop(i)
+        return self._overlays.pop(i)[2]
+
+    # --- pinned SDRAM (buffers a compiled kernel writes directly) -------------
+    def pin(self, addr, n, into=None):
+        """Hold SDRAM ``[addr, addr + n)`` as one contiguous u8 array (``into``, or a
+        new one; mapped like a device, so every client access sees it) until
+        :meth:`unpin`: a compiled kernel appends recordings to it with no Python in
+        between. The range must be plain SDRAM, not overlapping another pinned range
+        or device."""
+        a = canonical(addr)
+        segs = list(self._segments(a, n))
+        if n <= 0 or len(segs) != 1 or segs[0][0] != "sdram":
+            raise MemoryFault(f"0x{addr:08x}+{n} is not plain SDRAM (or is already pinned)")
+        off = segs[0][2]
+        arr = np.zeros(n, np.uint8) if into is None else into   # untouched pages: not resident
+        first, last = off >> 12, (off + n - 1) >> 12
+        for p in range(first, last + 1):
+            page = self._pages.get(p)
+            if page is None:
+                continue
+            lo, hi = max(off, p << 12), min(off + n, (p + 1) << 12)
+            if isinstance(page, int):
+                pat = np.frombuffer(page.to_bytes(4, "little") * (PAGE // 4), np.uint8)
+            else:
+                pat = np.frombuffer(page, np.uint8)
+            arr[lo - off:hi - off] = pat[lo - (p << 12):hi - (p << 12)]
+            if lo == p << 12 and hi == (p + 1) << 12:
+                del self._pages[p]             # wholly under the pin: held by arr now
+        self.map_device(a, arr)
+        return arr
+
+    def repin(self, addr, into):
+        """Move a pinned range into the array ``into`` (same size; its bytes are
+        taken as they are: the caller copied them)."""
+        a = canonical(addr)
+        i = self._ov_starts.index(a)
+        base, end, view, hook = self._overlays[i]
+        if into.size != view.size or into.dtype != np.uint8 or not into.flags.c_contiguous:
+            raise ValueError("repin needs a contiguous u8 array of the pinned size")
+        self._overlays[i] = (base, end, into, hook)
+
+    def unpin(self, addr):
+        """Put a pinned range's bytes back into the SDRAM pages."""
+        a = canonical(addr)
+        if a not in self._ov_starts:
+            return
+        view = self.unmap_device(a)
+        self._sdram_write(a - SDRAM_BASE_BUF, view.tobytes())
+
     def _overlay_at(self, addr):
         i = bisect.bisect(self._ov_starts, addr) - 1
         if i >= 0:

@@ -9,7 +9,7 @@ board's. Per tick T (chip-and-kernels §3.4, §6):
    by core; the packets each chip's cores send are collected in sending order;
 2. each local chip's packets are routed over the *whole board*: every worker
    holds every chip's MC table (below), so it follows each packet hop by hop
-   with the rule each router applies (:func:`spinn_emu.router.mc.mc_board_route`:
+   with the rule each router applies (:func:`spinn_emu.router.mc.mc_route_chips`:
    the table of the chip the packet is on, default routing of unmatched link
    arrivals, dropping of unmatched local packets), over any number of routers
    and any topology (a packet still travelling after ``MAX_BOARD_HOPS`` hops,
@@ -56,6 +56,8 @@ are bit-identical.
 """
 import gc
 import logging
+import os
+from dataclasses import dataclass
 import struct
 import time
 from collections import deque
@@ -63,11 +65,12 @@ from collections import deque
 import numpy as np
 
 from spinn_emu.consts import NUM_CPUS, CpuState
+from spinn_emu.core.batch import CoreBatch, batch_kind
 from spinn_emu.core.tick_kernel import PacketSink
 from spinn_emu.fabric import TO_WORKER, FrameKind, pack_frame
-from spinn_emu.router.diagnostics import EXT_MC
-from spinn_emu.router.mc import (MAX_BOARD_HOPS, compact_table, mc_board_route,
-                                 mc_group_deliveries)
+from spinn_emu.router.diagnostics import COUNTER_WORDS, EXT_MC
+from spinn_emu.router.mc import (MAX_BOARD_HOPS, compact_table, mc_gather_blocks,
+                                 mc_route_chips)
 
 log = logging.getLogger("spinn_emu.tick")
 _clock = time.thread_time
@@ -78,14 +81,17 @@ _clock = time.thread_time
 # session, 0 if none).
 _HDR = struct.Struct("<BBBxIII")
 HDR = _HDR.size                 # 16: what follows stays 8-byte aligned
-KIND_TICK = 1                   # then n_a (chip, count) u32 pairs, then n_b blocks
-_BLOCK = struct.Struct("<IIII")  # source chip, destination chip, n rows, spare; then int64 rows
+KIND_TICK = 1                   # then n_a (chip, count) u32 pairs, n_b int64 blocks
+                                # (source chip, destination chip, a, b), the int64 rows
 KIND_TABLE = 2                  # then n_a tables: (chip, n) u32, n keys, n masks, n routes u32
 _TABLE = struct.Struct("<II")
 EARLY_MAX_S = 0.0001            # a paced tick starts at most this much before its time
+FAST_BURST_S = 0.001            # fast pacing: back-to-back ticks between loop turns
 TABLE_POLL_S = 0.002            # look for a changed MC table this often between ticks
 STALL_TIMEOUT = 2.0             # a worker silent this long is probed: dead, or waited for
 _EMPTY_REC = np.zeros((0, 4), np.int64)
+_NO_PAIRS = np.zeros((0, 2), "<u4")
+_CAPTURE = os.environ.get("SPINN_EMU_CAPTURE")   # developer aid: see TickEngine._capture
 
 
 def _fine_timer_slack():
@@ -98,6 +104,20 @@ def _fine_timer_slack():
         pass
 
 
+@dataclass
+class _Plan:
+    cores: list            # the running cores, in engine order
+    kernels: list          # the kernel each ran when the plan was made
+    batch: CoreBatch       # the compiled ones
+    py: list               # (core, kernel): the others, served in Python
+    bounds: list           # chip slot s's batch rows are bounds[s]:bounds[s + 1]
+    slot_of: dict          # chip index -> slot
+    period: float          # see TickEngine._pacing
+    first_end: int         # the earliest end_tick of a core, None if none
+    last_end: int          # the latest, None if a core runs until stopped
+    seen: int              # the worker's cores_changed when made
+
+
 class TickEngine:
     def __init__(self, worker):
         self.w = worker
@@ -105,6 +125,8 @@ class TickEngine:
         self.n_chips = m.n_chips
         self.chips = dict(sorted(worker.chips.items()))        # local chip index -> Chip
         self.local = list(self.chips)
+        self._local_arr = np.array(self.local, np.int64)
+        self._counters = worker.router_regs[:, COUNTER_WORDS]   # every local router's
         self.owner = np.array([worker.placement[c] for c in m.chips], np.int64)
         self.peers = sorted(set(self.owner.tolist()) - {worker.me})
         self._live = list(self.peers)
@@ -123,17 +145,20 @@ class TickEngine:
         self._own = {}                # local chip index -> (version, compacted table)
         self._sent_versions = None
         self._board = None
-        self._deltas = np.zeros(self.n_chips, np.int64)
         self._timer = None
         self._stall = None
         self._frozen = False
         self._early = 0.0
+        self._burst_until = 0.0       # fast pacing: run the next tick at once until then
+        self._burst_next = False
         _fine_timer_slack()
         self.overruns = 0
         self.ticks_run = 0
-        self.busy = {"tick": 0.0, "route": 0.0, "finish": 0.0}   # s of CPU per phase
+        # s of CPU per phase, and of it in the batch's two compiled calls
+        self.busy = {"tick": 0.0, "route": 0.0, "finish": 0.0, "compiled": 0.0}
         self.session_start = None
         self._rc, self._rc_seen = [], -1
+        self._plan = self.plan = None
         # the signal floods this worker has seen: a session another worker started
         # with a signal begins here only once the same signal has arrived here too,
         # so every chip's cores are released before the session's first tick
@@ -152,8 +177,9 @@ class TickEngine:
         if n:
             per = {k: f"{1e6 * v / n:.0f}" for k, v in self.busy.items()}
             log.debug("worker %d: %d ticks in %.2f s (%.0f us/tick); us/tick tick %s route %s "
-                      "finish %s; %d overruns", self.w.me, n, wall, 1e6 * wall / n,
-                      per["tick"], per["route"], per["finish"], self.overruns)
+                      "finish %s (compiled %s); %d overruns", self.w.me, n, wall,
+                      1e6 * wall / n, per["tick"], per["route"], per["finish"],
+                      per["compiled"], self.overruns)
         self.busy = dict.fromkeys(self.busy, 0.0)
 
     def _warm_up(self):
@@ -162,9 +188,10 @@ class TickEngine:
         z = np.zeros(1, np.uint32)
         tk, tm, tr = (np.zeros(1, np.uint32) for _ in range(3))
         off = np.array([0] + [1] * self.n_chips, np.int64)
-        mc_board_route(z, z, np.zeros(1, np.uint8), 0, self._nb_all, off, tk, tm, tr,
-                       np.zeros(16, np.uint32), np.zeros(self.n_chips, np.int64), MAX_BOARD_HOPS)
-        mc_group_deliveries(np.zeros((1, 4), np.int64), NUM_CPUS)
+        rows, blocks, _ = mc_route_chips(z, z, np.zeros(1, np.uint8), np.array([0, 1]),
+                                         np.array([0]), self._nb_all, off, tk, tm, tr,
+                                         MAX_BOARD_HOPS)
+        mc_gather_blocks(rows, blocks, np.zeros(0, np.int64))
 
     @property
     def next_tick(self):
@@ -187,7 +214,32 @@ class TickEngine:
                         and c.state == CpuState.CPU_STATE_RUN):
                     out.append(c)
         self._rc, self._rc_seen = out, self.w.cores_changed
+        self._plan = None
         return out
+
+    def _tick_plan(self):
+        """What a tick runs, rebuilt after any change to the running cores: the batch
+        of compiled cores, the Python ones, the pacing and the run ends."""
+        cores = self.running_cores()
+        if self._plan is not None:
+            return self._plan
+        in_batch = [c for c in cores if batch_kind(c.kernel)]
+        py = [(c, c.kernel) for c in cores if not batch_kind(c.kernel)]
+        batch = CoreBatch(in_batch, self.local, NUM_CPUS)
+        # per chip slot: the batch's rows of its cores (they are in chip order)
+        slot_of = {c: i for i, c in enumerate(self.local)}
+        bounds = np.zeros(len(self.local) + 1, np.int64)
+        for c in in_batch:
+            bounds[slot_of[c.chip.index] + 1] += 1
+        bounds = np.cumsum(bounds)
+        ends = [c.end_tick for c in cores]
+        self._plan = plan = _Plan(
+            cores=cores, kernels=[c.kernel for c in cores], batch=batch, py=py,
+            bounds=bounds.tolist(), slot_of=slot_of, period=self._pacing(cores),
+            first_end=min((e for e in ends if e is not None), default=None),
+            last_end=(None if any(e is None for e in ends) else max(ends, default=0)),
+            seen=self.w.cores_changed)
+        return plan
 
     def kick(self, t0, sync=0):
         """A SYNC (or CONT) signal, carried by flood ``sync``: cores may have started
@@ -233,11 +285,14 @@ class TickEngine:
     def _schedule(self, cores=None):
         if not self.in_session or self.in_tick or self._timer is not None:
             return
-        period = self._pacing(self.running_cores() if cores is None else cores)
+        period = self._tick_plan().period
         if period is None:
             return                     # driven by the other workers' messages
         if period == 0:
-            self._timer = self.w.call_later(0.0, self._timer_fired)
+            if self._burst_until:
+                self._burst_next = True         # _timer_fired runs it without a loop turn
+            else:
+                self._timer = self.w.call_later(0.0, self._timer_fired)
             return
         due = self.t0 + (self.tick - self.tick0) * period
         # the loop waits in whole milliseconds (rounded up): wake a millisecond
@@ -256,7 +311,22 @@ class TickEngine:
                     time.sleep(rest)
                     late = time.monotonic() - due
                     self._early = min(EARLY_MAX_S, max(0.0, self._early + 0.1 * late))
-            self.begin_tick()
+                self.begin_tick()
+                return
+            # fast: the ticks that complete at once (no other worker to wait for, or
+            # its message already here) run back to back for up to FAST_BURST_S, then
+            # the loop serves the sockets (SC&MP answers while a network runs)
+            self._burst_until = time.monotonic() + FAST_BURST_S
+            try:
+                self.begin_tick()
+                while self._burst_next and time.monotonic() < self._burst_until:
+                    self._burst_next = False
+                    self.begin_tick()
+            finally:
+                self._burst_until = 0.0
+            if self._burst_next:
+                self._burst_next = False
+                self._schedule()
 
     # --- routing tables -----------------------------------------------------------
     def _versions(self):
@@ -335,33 +405,62 @@ class TickEngine:
         self._sent_versions = self._versions()
 
     # --- one tick ----------------------------------------------------------------
+    def _sent(self, plan, py_sent):
+        """(keys, payloads, has_payload, seg): what the local chips' cores sent, chip
+        slot ``s``'s in ``seg[s]:seg[s + 1]``, each chip's in core order."""
+        b = plan.batch
+        if not py_sent:
+            n = int(b.start[-1])
+            return (b.out_keys[:n], b.out_payloads[:n], b.out_flags[:n],
+                    b.start[plan.bounds])
+        start = b.start.tolist()
+        chunks = []
+        seg = [0]
+        for s, chip in enumerate(self.local):
+            j0, j1 = plan.bounds[s], plan.bounds[s + 1]
+            parts = list(py_sent.get(chip, ()))
+            for j in range(j0, j1):
+                a, z = start[j], start[j + 1]
+                if z > a:
+                    parts.append((b.cores[j].p, (b.out_keys[a:z], b.out_payloads[a:z],
+                                                 b.out_flags[a:z])))
+            parts.sort(key=lambda x: x[0])
+            chunks += [x[1] for x in parts]
+            seg.append(seg[-1] + sum(len(x[1][0]) for x in parts))
+        if not chunks:
+            return (b.out_keys[:0], b.out_payloads[:0], b.out_flags[:0],
+                    np.zeros(len(self.local) + 1, np.int64))
+        return tuple(np.concatenate([c[i] for c in chunks]) for i in range(3)) + (
+            np.array(seg, np.int64),)
+
     def begin_tick(self):
         if self.session_start is None:
             self.session_start = (time.monotonic(), self.ticks_run)
         t_begin = _clock()
         self.in_tick = True
-        self.cores = cores = self.running_cores()
-        # the kernel each core runs this tick: SCP (STOP, a reload) may replace or
-        # remove it while the tick waits for the other workers; such a core is left alone
-        self.kernels = [c.kernel for c in cores]
+        plan = self.plan = self._tick_plan()
         t = self.tick
-        sent = {}
-        sink = None
-        chip = None
-        for c in cores:
-            if c.chip is not chip:
-                if sink is not None:
-                    sent[chip.index] = sink.arrays()
-                chip, sink = c.chip, PacketSink()
+        py_sent = {}
+        for c, k in plan.py:
+            sink = PacketSink()
             try:
-                c.kernel.tick(t - c.time_base, sink)
+                k.tick(t - c.time_base, sink)
             except Exception as e:                         # never lose the board
-                c.kernel_failed(f"tick {t}: {e!r}", c.kernel)
-        if sink is not None:
-            sent[chip.index] = sink.arrays()
-        self.sent = sent
-        self._period = self._pacing(cores)
-        self.my_active = any(c.end_tick is None or t + 1 < c.end_tick for c in cores)
+                c.kernel_failed(f"tick {t}: {e!r}", k)
+            if sink.keys:
+                py_sent.setdefault(c.chip.index, []).append((c.p, sink.arrays()))
+        batch = plan.batch
+        if batch.cores:
+            tc = _clock()
+            try:
+                batch.tick(t)
+            except Exception as e:
+                for c, k in zip(batch.cores, batch.kernels):
+                    c.kernel_failed(f"tick {t}: {e!r}", k)
+            self.busy["compiled"] += _clock() - tc
+        self.sent = self._sent(plan, py_sent)
+        self._period = plan.period
+        self.my_active = plan.last_end is None or t + 1 < plan.last_end
         t_routed = _clock()
         self.busy["tick"] += t_routed - t_begin
         if self.need_hello or self._versions() != self._sent_versions:
@@ -393,41 +492,34 @@ class TickEngine:
         self._try_complete()
 
     def _route_and_send(self):
-        """Route every local chip's packets; keep the deliveries to local chips
-        (``self.blocks``: dest chip -> [(source chip, rows)]) and send each other
-        worker those to its chips."""
+        """Route every local chip's packets over the board; keep the deliveries
+        (``self.rows``, ``self.blocks``: see :func:`mc_route_chips`) and send each
+        other worker the blocks to its chips and the EXT_MC hops through its routers."""
         self.phase = "tick"
-        blocks = {}
-        ext = {}
-        if self.sent:
+        keys, pls, flags, seg = self.sent
+        if len(keys):
             off, tk, tm, tr = self._board_table()
-            nb = self._board_links()
-            deltas = self._deltas
-            for src, (keys, pls, flags) in self.sent.items():
-                if not len(keys):
-                    continue
-                deltas[:] = 0
-                rec, start = mc_board_route(keys, pls, flags, src, nb, off, tk, tm, tr,
-                                            self.chips[src].rtr.counters, deltas, MAX_BOARD_HOPS)
-                for d in np.flatnonzero(np.diff(start)).tolist():   # chips reached only
-                    blocks.setdefault(d, []).append((src, rec[start[d]:start[d + 1]]))
-                for d in np.flatnonzero(deltas).tolist():
-                    ext[d] = ext.get(d, 0) + int(deltas[d])
-        self.blocks = blocks
-        self.ext = ext
+            rows, blocks, counts = mc_route_chips(keys, pls, flags, seg, self._local_arr,
+                                                  self._board_links(), off, tk, tm, tr,
+                                                  MAX_BOARD_HOPS)
+            self._counters += counts[self._local_arr].astype(np.uint32)
+        else:
+            rows, blocks, counts = _EMPTY_REC, _EMPTY_REC, None
+        self.rows, self.blocks = rows, blocks
         tick = self.tick & 0xFFFFFFFF
         act = int(self.my_active)
         owner = self.owner
+        dest_owner = owner[blocks[:, 1]] if len(blocks) else None
         for w in list(self._live):
-            mine_ext = [(d, n) for d, n in ext.items() if owner[d] == w]
-            mine = [(d, s, r) for d, bl in blocks.items() if owner[d] == w for s, r in bl]
-            parts = [_HDR.pack(KIND_TICK, self.w.me, act, tick, len(mine_ext), len(mine))]
-            if mine_ext:
-                parts.append(np.array(mine_ext, "<u4").tobytes())
-            for d, s, r in mine:
-                parts.append(_BLOCK.pack(s, d, len(r), 0))
-                parts.append(r.tobytes())
-            self._send(w, b"".join(parts))
+            if counts is not None:
+                ext_chips = np.flatnonzero((owner == w) & (counts[:, EXT_MC] != 0))
+                pairs = np.stack([ext_chips, counts[ext_chips, EXT_MC]], 1).astype("<u4")
+                r, bl = mc_gather_blocks(rows, blocks, np.flatnonzero(dest_owner == w))
+            else:
+                pairs, r, bl = _NO_PAIRS, _EMPTY_REC, _EMPTY_REC
+            self._send(w, b"".join((_HDR.pack(KIND_TICK, self.w.me, act, tick, len(pairs),
+                                              len(bl)), pairs.tobytes(), bl.tobytes(),
+                                    r.tobytes())))
 
     def _watchdog(self):
         """Every STALL_TIMEOUT / 4 while ticking: a worker silent for STALL_TIMEOUT
@@ -471,17 +563,18 @@ class TickEngine:
                 self.sync = n_b
         elif kind == KIND_TICK:
             pos = HDR
-            ext = np.frombuffer(raw, "<u4", 2 * n_a, pos).reshape(n_a, 2) if n_a else ()
+            if pos + 8 * n_a + 32 * n_b > len(raw):
+                raise ValueError(f"MC tick message of {len(raw)} bytes is short")
+            ext = np.frombuffer(raw, "<u4", 2 * n_a, pos).reshape(n_a, 2)
             pos += 8 * n_a
-            blocks = []
-            for _ in range(n_b):
-                s, d, n, _ = _BLOCK.unpack_from(raw, pos)
-                pos += _BLOCK.size
-                if pos + 32 * n > len(raw):
-                    raise ValueError(f"MC tick message of {len(raw)} bytes is short")
-                blocks.append((d, s, np.frombuffer(raw, np.int64, 4 * n, pos).reshape(n, 4)))
-                pos += 32 * n
-            self.msgs.setdefault(tick, {})[sender] = (flag, ext, blocks)
+            table = np.frombuffer(raw, np.int64, 4 * n_b, pos).reshape(n_b, 4)
+            pos += 32 * n_b
+            n_rows = int(table[-1, 3]) if n_b else 0
+            if pos + 32 * n_rows != len(raw) or (n_b and (table[:, 1] < 0).any()):
+                raise ValueError(f"MC tick message of {len(raw)} bytes does not hold "
+                                 f"its {n_b} blocks")
+            rows = np.frombuffer(raw, np.int64, 4 * n_rows, pos).reshape(n_rows, 4)
+            self.msgs.setdefault(tick, {})[sender] = (flag, ext, table, rows)
         else:
             raise ValueError(f"MC message of unknown kind {kind}")
         if not self.in_tick:
@@ -511,54 +604,90 @@ class TickEngine:
         self.phase = None
         t_fin = _clock()
         active = self.my_active
-        blocks = self.blocks
-        ext = self.ext
+        rows, blocks = self.rows, self.blocks
         if got:
+            all_rows, all_blocks = [rows], [blocks]
+            base = len(rows)
             for w in live:
-                act, wext, wblocks = got[w]
+                act, wext, wtable, wrows = got[w]
                 if act:
                     active = True
-                for d, n in wext:
-                    ext[int(d)] = ext.get(int(d), 0) + int(n)
-                for d, s, r in wblocks:
-                    blocks.setdefault(d, []).append((s, r))
-        for d, n in ext.items():
-            chip = self.chips.get(d)
-            if chip is not None:
-                ctr = chip.rtr.counters
-                ctr[EXT_MC] = (int(ctr[EXT_MC]) + n) & 0xFFFFFFFF
+                for d, n in wext.tolist():
+                    s = self.w.chip_slot.get(d)
+                    if s is not None:
+                        ctr = self._counters[s]
+                        ctr[EXT_MC] = (int(ctr[EXT_MC]) + n) & 0xFFFFFFFF
+                if len(wtable):
+                    t2 = wtable.copy()
+                    t2[:, 2:] += base
+                    base += len(wrows)
+                    all_rows.append(wrows)
+                    all_blocks.append(t2)
+            if len(all_rows) > 1:
+                rows = np.concatenate(all_rows)
+                blocks = np.concatenate(all_blocks)
+        self.rows = self.blocks = None
         self.board_active = active
-        self._finish_tick(blocks, t_fin)
+        self._finish_tick(rows, blocks, t_fin)
 
-    @staticmethod
-    def _deliveries(d, parts):
-        """One chip's delivery rows: its own packets first, then by source chip."""
-        parts.sort(key=lambda sr: (sr[0] != d, sr[0]))
-        if len(parts) == 1:
-            rec = parts[0][1]
-            return rec if rec.flags.writeable else rec.copy()
-        return np.concatenate([r for _, r in parts])
+    def _capture(self, plan, t, rows, blocks):
+        """Developer aid (``SPINN_EMU_CAPTURE=DIR``): the batch as it is before the
+        session's first receive, and every tick's deliveries, for replaying the
+        compiled calls alone (docs/performance.md)."""
+        batch = plan.batch
+        cap = getattr(self, "_cap", None)
+        if cap is None or cap["batch"] is not batch:
+            import pickle
+            self._cap = cap = {"batch": batch, "t0": t, "rows": [], "blocks": []}
+            path = os.path.join(_CAPTURE, f"worker_{self.w.me}_batch.pkl")
+            with open(path, "wb") as f:
+                pickle.dump({"t0": t, "cfg": batch.cfg, "dirs": batch.dirs,
+                             "arenas": [a.copy() for a in batch.arenas],
+                             "n_out": batch.out_keys.size, "table": self._board_table(),
+                             "nb": self._board_links(), "local": self._local_arr,
+                             "bounds": plan.bounds}, f)
+        cap["rows"].append(rows.copy())
+        cap["blocks"].append(blocks.copy())
+        if len(cap["rows"]) % 500 == 0:
+            np.savez(os.path.join(_CAPTURE, f"worker_{self.w.me}_rows.npz"),
+                     rows=np.concatenate(cap["rows"]),
+                     n=np.array([len(r) for r in cap["rows"]]),
+                     blocks=np.concatenate(cap["blocks"]),
+                     n_blocks=np.array([len(b) for b in cap["blocks"]]))
 
-    def _finish_tick(self, blocks, t_fin):
+    def _finish_tick(self, rows, blocks, t_fin):
         t = self.tick
-        per_chip = {}
-        for d, parts in blocks.items():
-            if d in self.chips:
-                ok, op, of, starts = mc_group_deliveries(self._deliveries(d, parts), NUM_CPUS)
-                per_chip[d] = (ok, op, of, starts.tolist())
-        # the cores still running the kernel they began this tick with
-        cores = [c for c, k in zip(self.cores, self.kernels) if c.kernel is k]
-        self.cores = self.kernels = ()
-        for c in cores:
+        plan = self.plan
+        self.plan = None
+        batch = plan.batch
+        if plan.seen != self.w.cores_changed:
+            # SCP (STOP, a reload) ran while the tick waited: only the cores still
+            # running the kernel they began it with finish it
+            for j, (c, k) in enumerate(zip(batch.cores, batch.kernels)):
+                batch.alive[j] = c.kernel is k
+            live = [(c, k) for c, k in plan.py if c.kernel is k]
+            cores = [c for c, k in zip(plan.cores, plan.kernels) if c.kernel is k]
+        else:
+            live, cores = plan.py, plan.cores
+        tc = _clock()
+        if _CAPTURE:
+            self._capture(plan, t, rows, blocks)
+        try:
+            keys, pls, flags, starts = batch.receive(t, rows, blocks, self._local_arr)
+        except Exception as e:
+            for c, k in zip(batch.cores, batch.kernels):
+                c.kernel_failed(f"tick {t}: {e!r}", k)
+            keys = pls = flags = None
+        self.busy["compiled"] += _clock() - tc
+        batch.alive[:] = 1
+        for c, k in live:
             local = t - c.time_base                 # each core counts its own time from 0
-            k = c.kernel
             try:
-                got = per_chip.get(c.chip.index)
-                if got is not None:
-                    ok, op, of, starts = got
-                    a, b = starts[c.p], starts[c.p + 1]
-                    if b > a:
-                        k.receive(local, ok[a:b], op[a:b], of[a:b])
+                if keys is not None:
+                    s = plan.slot_of[c.chip.index]
+                    a, z = int(starts[s, c.p]), int(starts[s, c.p + 1])
+                    if z > a:
+                        k.receive(local, keys[a:z], pls[a:z], flags[a:z])
                 k.end_tick(local)
             except Exception as e:
                 c.kernel_failed(f"tick {t}: {e!r}", k)
@@ -569,12 +698,12 @@ class TickEngine:
                 self.overruns += 1
                 for c in cores:
                     c.overruns += 1
-        for c in cores:
-            if c.kernel is None:
-                continue                            # failed in this tick's end
-            c.ticks_run += 1
-            if c.end_tick is not None and t + 1 >= c.end_tick:
-                c.run_finished(t - c.time_base)
+        if plan.first_end is not None and t + 1 >= plan.first_end:
+            for c in cores:
+                if c.kernel is None:
+                    continue                        # failed in this tick's end
+                if c.end_tick is not None and t + 1 >= c.end_tick:
+                    c.run_finished(t - c.time_base)
         self.ticks_run += 1
         self.tick = t + 1
         self.in_tick = False

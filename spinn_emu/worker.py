@@ -22,8 +22,11 @@ import time
 from collections import deque
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from spinn_emu.fabric import TO_WORKER, FrameKind, RawFrame, Transport
 from spinn_emu.machine import Machine
+from spinn_emu.router.diagnostics import REG_WORDS
 
 log = logging.getLogger("spinn_emu.worker")
 LOCAL_BATCH = 4096          # in-memory frames handed over per turn of the loop
@@ -61,9 +64,12 @@ class Worker:
         self._local = deque()                       # (chip, frame) sent between our chips
         self.cores_changed = 0                      # bumped by any core state or kernel change
         self.chips = {}                             # chip index -> Chip
-        for c in m.chips:
-            if self.placement[c] == self.me:
-                self.chips[m.index(c)] = Chip(c, self)
+        mine = [c for c in m.chips if self.placement[c] == self.me]
+        self.chip_slot = {m.index(c): s for s, c in enumerate(mine)}
+        # every local router's register file, one row per chip slot
+        self.router_regs = np.zeros((len(mine), REG_WORDS), np.uint32)
+        for c in mine:
+            self.chips[m.index(c)] = Chip(c, self)
         self.engine = TickEngine(self)
 
     # --- what chips ask of their host -------------------------------------------------

@@ -39,11 +39,10 @@ class AppCore:
         self.vcpu = C.VCPU_BASE + C.VCPU_SIZE * p
         self.kernel = None
         self.iobuf = 0
-        self.end_tick = None            # first tick this core will not run (None: no end)
+        self._end_tick = None           # first tick this core will not run (None: no end)
         self.pending_run_ticks = None   # set by SDP port 3 CMD_RUNTIME
         self.next_sync = S.CPU_STATE_SYNC0
         self.overruns = 0
-        self.ticks_run = 0
         self.time_base = None           # board tick of this core's local tick 0
         chip.mem.write(self.vcpu + 45, bytes([p]))           # phys_cpu
         self.write_vcpu(VCPU_OFF_SW_VER, C.SLLT_VER_NUM)
@@ -55,7 +54,14 @@ class AppCore:
 
     @kernel.setter
     def kernel(self, k):
-        """The loaded kernel; the chip's 1 kHz timer serves only free-running ones."""
+        """The loaded kernel; the chip's 1 kHz timer serves only free-running ones. A
+        kernel replaced or dropped (stop, reload, RTE) releases what it holds."""
+        old = getattr(self, "_kernel", None)
+        if old is not None and old is not k and hasattr(old, "release"):
+            try:
+                old.release()
+            except Exception:
+                log.exception("kernel release failed")
         self._kernel = k
         self.chip.worker.cores_changed += 1
         free = self.chip.free_running
@@ -63,6 +69,16 @@ class AppCore:
             free.add(self)
         else:
             free.discard(self)
+
+    @property
+    def end_tick(self):
+        """The first board tick this core will not run (None: no end)."""
+        return self._end_tick
+
+    @end_tick.setter
+    def end_tick(self, t):
+        self._end_tick = t
+        self.chip.worker.cores_changed += 1          # the engine's plan knows the ends
 
     @property
     def state(self):
@@ -139,7 +155,7 @@ class AppCore:
         except Exception as e:                              # a bad region must not kill the chip
             self._rte(f"{self.kernel.name}: configuration rejected: {e!r}")
             return
-        self.overruns = self.ticks_run = 0
+        self.overruns = 0
         self.time_base = None
         self.next_sync = S.CPU_STATE_SYNC1
         self.state = S.CPU_STATE_SYNC0

@@ -30,9 +30,17 @@ _DGF_INIT = (
 )
 
 
+#: the diagnostic counters' words in a register file
+COUNTER_WORDS = slice(RTR_DGC0 // 4, RTR_DGC0 // 4 + 16)
+
+
 class RouterRegisters:
-    def __init__(self, monitor=0):
-        self.regs = np.zeros(REG_WORDS, np.uint32)
+    """One router's register file; ``regs``: where to keep it (a worker keeps its
+    chips' as rows of one array, so a tick adds every router's counters at once)."""
+
+    def __init__(self, monitor=0, regs=None):
+        self.regs = np.zeros(REG_WORDS, np.uint32) if regs is None else regs
+        self.regs[:] = 0
         # SC&MP: RTR_CONTROL = 0x00400001 | monitor << 8 (wait1 0x40, wait2 0)
         self.regs[RTR_CONTROL // 4] = 0x00400001 | (monitor << 8)
         self.regs[RTR_DGEN // 4] = 0xFFFF

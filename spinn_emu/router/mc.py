@@ -6,7 +6,10 @@ through (out on the link opposite its arrival link) if it came from a link,
 and dropped (DUMP_MC) if it came from a local core. Counters: LOC_MC / EXT_MC
 count routed packets by source, DUMP_MC the dropped ones.
 
-The table is searched over a compacted copy of its valid entries (in index
+:func:`mc_route_chips` follows every packet a worker's chips sent in a tick over
+the whole board, as many hops as it takes, in one call; :func:`mc_chip_deliveries`
+and :func:`mc_group_deliveries` put a chip's deliveries in the order its cores
+take them. The table is searched over a compacted copy of its valid entries (in index
 order, so "lowest index wins" is kept); entries whose key has a bit set
 outside the mask can never match and are left out.
 """
@@ -16,36 +19,6 @@ from numba import njit
 from spinn_emu.router.diagnostics import DUMP_MC, EXT_MC, LOC_MC
 
 LOCAL = -1          # source link of a packet sent by a core on this chip
-
-
-@njit(cache=True)
-def mc_route(keys, src_link, tab_key, tab_mask, tab_route, counters, out_route):
-    """Route ``keys[i]`` (arrived on ``src_link[i]``, or LOCAL); write the
-    24-bit route word (links 0-5, cores in bits 6-23) into ``out_route[i]``,
-    0 for a dropped packet. Updates ``counters`` (the router's diagnostic
-    registers). Allocation-free."""
-    n_tab = tab_key.shape[0]
-    for i in range(keys.shape[0]):
-        k = keys[i]
-        r = np.int64(-1)
-        for e in range(n_tab):
-            if (k & tab_mask[e]) == tab_key[e]:
-                r = np.int64(tab_route[e])
-                break
-        link = src_link[i]
-        if r < 0:
-            if link < 0:
-                counters[DUMP_MC] += 1
-                out_route[i] = 0
-            else:
-                counters[EXT_MC] += 1
-                out_route[i] = np.uint32(1) << np.uint32((link + 3) % 6)
-        else:
-            if link < 0:
-                counters[LOC_MC] += 1
-            else:
-                counters[EXT_MC] += 1
-            out_route[i] = np.uint32(r)
 
 
 def compact_table(key, mask, route):
@@ -66,143 +39,8 @@ _FLAG_SHIFT = 24                # record column 3: cores | has_payload << 24
 
 
 @njit(cache=True)
-def _lookup(k, tab_key, tab_mask, tab_route, a, b):
-    for e in range(a, b):
-        if (k & tab_mask[e]) == tab_key[e]:
-            return np.int64(tab_route[e])
-    return np.int64(-1)
-
-
-@njit(cache=True)
-def _grow(a, n):
-    b = np.empty((2 * a.shape[0] + 16,) + a.shape[1:], a.dtype)
-    b[:n] = a[:n]
-    return b
-
-
-@njit(cache=True)
-def mc_board_route(keys, payloads, flags, me, nb, tab_off, tab_key, tab_mask, tab_route,
-                   counters, deltas, max_hops):
-    """Route the packets the cores of chip ``me`` sent this tick across the whole board.
-
-    ``nb[c, l]`` is the chip link ``l`` of chip ``c`` reaches (-1: no link, or a dead
-    chip); chip ``c``'s compacted table is entries ``tab_off[c]:tab_off[c + 1]`` of
-    ``tab_key / tab_mask / tab_route``. Each hop is routed as :func:`mc_route` routes it
-    (the table of the chip the packet is on, default routing of unmatched link arrivals,
-    dropping of unmatched local packets); ``counters`` (chip ``me``'s registers) and
-    ``deltas[c]`` (the EXT_MC increments of every other chip ``c``; only a packet's own
-    chip sees it as local or drops it) count each hop where it happens.
-
-    Returns ``(rec, start)``: one delivery per (chip reached, packet, path), grouped by
-    chip (chip c's are ``rec[start[c]:start[c + 1]]``), each row ``(order, key, payload,
-    cores | has_payload << 24)``. ``order`` sorts a chip's deliveries into the order in
-    which hop-by-hop routing would hand them to its cores: first by hops, then by the
-    arrival links of the path (the last hop's most significant, lowest link first), then
-    by the packet's index among those its chip sent."""
-    n = keys.shape[0]
-    n_chips = nb.shape[0]
-    d = np.empty((n + 16, 5), np.int64)          # chip, order, packet, cores, (spare)
-    nd = 0
-    f = np.empty((2 * n + 16, 3), np.int64)      # chip, arrival link, packet
-    fc = np.empty(2 * n + 16, np.int64)          # arrival links so far (order key digits)
-    nf = 0
-    a0 = tab_off[me]
-    b0 = tab_off[me + 1]
-    for i in range(n):
-        r = _lookup(keys[i], tab_key, tab_mask, tab_route, a0, b0)
-        if r < 0:
-            counters[DUMP_MC] += 1
-            continue
-        counters[LOC_MC] += 1
-        cores = (r >> 6) & _CORES
-        if cores:
-            if nd == d.shape[0]:
-                d = _grow(d, nd)
-            d[nd, 0] = me
-            d[nd, 1] = i
-            d[nd, 2] = i
-            d[nd, 3] = cores
-            nd += 1
-        for l in range(6):
-            if (r >> l) & 1:
-                c = nb[me, l]
-                if c >= 0:
-                    if nf == f.shape[0]:
-                        f = _grow(f, nf)
-                        fc = _grow(fc, nf)
-                    a = (l + 3) % 6
-                    f[nf, 0] = c
-                    f[nf, 1] = a
-                    f[nf, 2] = i
-                    fc[nf] = a
-                    nf += 1
-    hops = 1
-    while nf > 0:
-        g = np.empty((2 * nf + 16, 3), np.int64)
-        gc = np.empty(2 * nf + 16, np.int64)
-        ng = 0
-        for j in range(nf):
-            c = f[j, 0]
-            a = f[j, 1]
-            i = f[j, 2]
-            code = fc[j]
-            if c == me:
-                counters[EXT_MC] += 1
-            else:
-                deltas[c] += 1
-            r = _lookup(keys[i], tab_key, tab_mask, tab_route, tab_off[c], tab_off[c + 1])
-            if r < 0:
-                r = np.int64(1) << ((a + 3) % 6)            # default routing: straight on
-            cores = (r >> 6) & _CORES
-            if cores:
-                if nd == d.shape[0]:
-                    d = _grow(d, nd)
-                d[nd, 0] = c
-                d[nd, 1] = (np.int64(hops) << 59) | (code << _I_BITS) | i
-                d[nd, 2] = i
-                d[nd, 3] = cores
-                nd += 1
-            if hops < max_hops:
-                for l in range(6):
-                    if (r >> l) & 1:
-                        c2 = nb[c, l]
-                        if c2 >= 0:
-                            if ng == g.shape[0]:
-                                g = _grow(g, ng)
-                                gc = _grow(gc, ng)
-                            a2 = (l + 3) % 6
-                            g[ng, 0] = c2
-                            g[ng, 1] = a2
-                            g[ng, 2] = i
-                            gc[ng] = code | (np.int64(a2) << (3 * hops))
-                            ng += 1
-        f = g
-        fc = gc
-        nf = ng
-        hops += 1
-    # group by chip (counting sort, stable)
-    start = np.zeros(n_chips + 1, np.int64)
-    for j in range(nd):
-        start[d[j, 0] + 1] += 1
-    for c in range(n_chips):
-        start[c + 1] += start[c]
-    pos = start[:n_chips].copy()
-    rec = np.empty((nd, 4), np.int64)
-    for j in range(nd):
-        c = d[j, 0]
-        i = d[j, 2]
-        q = pos[c]
-        pos[c] += 1
-        rec[q, 0] = d[j, 1]
-        rec[q, 1] = keys[i]
-        rec[q, 2] = payloads[i]
-        rec[q, 3] = d[j, 3] | (np.int64(flags[i] != 0) << _FLAG_SHIFT)
-    return rec, start
-
-
-@njit(cache=True)
 def mc_group_deliveries(rec, n_cores):
-    """One chip's deliveries of a tick (rows of :func:`mc_board_route`, from any number of
+    """One chip's deliveries of a tick (rows of :func:`mc_route_chips`, from any number of
     source chips, concatenated) -> ``(keys, payloads, has_payload, start)``: core p's
     packets are ``[start[p]:start[p + 1]]``, in ``order``."""
     n = rec.shape[0]
@@ -231,3 +69,224 @@ def mc_group_deliveries(rec, n_cores):
                 op[q] = np.uint32(rec[j, 2])
                 of[q] = np.uint8((rec[j, 3] >> _FLAG_SHIFT) & 1)
     return ok, op, of, start
+
+
+@njit(cache=True)
+def _route_all(keys, payloads, flags, seg, src_chips, nb, tab_off, tab_key, tab_mask,
+               tab_route, max_hops, counts, dl, fr, rows, blocks, per_chip, used):
+    """The body of :func:`mc_route_chips`, into buffers it is given (no array is
+    rebound in the loops: numba would then count references at every access).
+    ``dl`` rows: one source's deliveries (chip, order, packet, cores); ``fr[h & 1]``:
+    the frontier at hop h (chip, arrival link, packet, arrival links so far).
+    Returns False if a buffer was too small (nothing is then valid)."""
+    n_chips = nb.shape[0]
+    cap_d = dl.shape[0]
+    cap_f = fr.shape[1]
+    n_rows = 0
+    n_blocks = 0
+    for s in range(src_chips.shape[0]):
+        a0 = seg[s]
+        b0 = seg[s + 1]
+        if b0 <= a0:
+            continue
+        me = src_chips[s]
+        nd = 0
+        nf = 0
+        for i in range(b0 - a0):
+            k = np.int64(keys[a0 + i])
+            r = np.int64(-1)
+            for e in range(tab_off[me], tab_off[me + 1]):
+                if (k & tab_mask[e]) == tab_key[e]:
+                    r = np.int64(tab_route[e])
+                    break
+            if r < 0:
+                counts[me, DUMP_MC] += 1
+                continue
+            counts[me, LOC_MC] += 1
+            cores = (r >> 6) & _CORES
+            if cores:
+                if nd == cap_d:
+                    return False
+                dl[nd, 0] = me
+                dl[nd, 1] = i
+                dl[nd, 2] = i
+                dl[nd, 3] = cores
+                nd += 1
+            for l in range(6):
+                if (r >> l) & 1:
+                    c = nb[me, l]
+                    if c >= 0:
+                        if nf == cap_f:
+                            return False
+                        a = (l + 3) % 6
+                        fr[0, nf, 0] = c
+                        fr[0, nf, 1] = a
+                        fr[0, nf, 2] = i
+                        fr[0, nf, 3] = a
+                        nf += 1
+        hops = 1
+        while nf > 0:
+            cur = (hops - 1) & 1
+            nxt = hops & 1
+            ng = 0
+            for j in range(nf):
+                c = fr[cur, j, 0]
+                a = fr[cur, j, 1]
+                i = fr[cur, j, 2]
+                code = fr[cur, j, 3]
+                counts[c, EXT_MC] += 1
+                k = np.int64(keys[a0 + i])
+                r = np.int64(-1)
+                for e in range(tab_off[c], tab_off[c + 1]):
+                    if (k & tab_mask[e]) == tab_key[e]:
+                        r = np.int64(tab_route[e])
+                        break
+                if r < 0:
+                    r = np.int64(1) << ((a + 3) % 6)            # default routing: straight on
+                cores = (r >> 6) & _CORES
+                if cores:
+                    if nd == cap_d:
+                        return False
+                    dl[nd, 0] = c
+                    dl[nd, 1] = (np.int64(hops) << 59) | (code << _I_BITS) | i
+                    dl[nd, 2] = i
+                    dl[nd, 3] = cores
+                    nd += 1
+                if hops < max_hops:
+                    for l in range(6):
+                        if (r >> l) & 1:
+                            c2 = nb[c, l]
+                            if c2 >= 0:
+                                if ng == cap_f:
+                                    return False
+                                a2 = (l + 3) % 6
+                                fr[nxt, ng, 0] = c2
+                                fr[nxt, ng, 1] = a2
+                                fr[nxt, ng, 2] = i
+                                fr[nxt, ng, 3] = code | (np.int64(a2) << (3 * hops))
+                                ng += 1
+            nf = ng
+            hops += 1
+        # this source's deliveries grouped by chip (counting sort, stable)
+        if n_rows + nd > rows.shape[0]:
+            return False
+        per_chip[:] = 0
+        for j in range(nd):
+            per_chip[dl[j, 0] + 1] += 1
+        for c in range(n_chips):
+            if per_chip[c + 1]:
+                blocks[n_blocks, 0] = me
+                blocks[n_blocks, 1] = c
+                blocks[n_blocks, 2] = n_rows + per_chip[c]
+                blocks[n_blocks, 3] = n_rows + per_chip[c] + per_chip[c + 1]
+                n_blocks += 1
+            per_chip[c + 1] += per_chip[c]
+        for j in range(nd):
+            c = dl[j, 0]
+            q = n_rows + per_chip[c]
+            per_chip[c] += 1
+            i = dl[j, 2]
+            rows[q, 0] = dl[j, 1]
+            rows[q, 1] = keys[a0 + i]
+            rows[q, 2] = payloads[a0 + i]
+            rows[q, 3] = dl[j, 3] | (np.int64(flags[a0 + i] != 0) << _FLAG_SHIFT)
+        n_rows += nd
+    used[0] = n_rows
+    used[1] = n_blocks
+    return True
+
+
+@njit(cache=True)
+def mc_route_chips(keys, payloads, flags, seg, src_chips, nb, tab_off, tab_key, tab_mask,
+                   tab_route, max_hops):
+    """The board route of every packet a worker's chips sent in one tick: chip
+    ``src_chips[s]`` sent ``keys[seg[s]:seg[s + 1]]`` (with their payloads / flags).
+    Each packet is followed hop by hop with the rule each router applies: the table
+    of the chip the packet is on, default routing of unmatched link arrivals,
+    dropping of unmatched local packets; ``nb[c, l]`` is the chip link ``l`` of chip
+    ``c`` reaches (-1: no link, or a dead chip), chip ``c``'s compacted table is
+    entries ``tab_off[c]:tab_off[c + 1]``. A packet still travelling after
+    ``max_hops`` hops (a routing loop) is lost.
+
+    Returns ``(rows, blocks, counts)``: the deliveries of each (source chip,
+    destination chip) pair are ``rows[a:b]`` for a row ``(src, dest, a, b)`` of
+    ``blocks`` (sources in the order given, destinations ascending), each row
+    ``(order, key, payload, cores | has_payload << 24)``; ``order`` sorts a chip's
+    deliveries from one source into the order in which hop-by-hop routing would hand
+    them to its cores: first by hops, then by the arrival links of the path (the last
+    hop's most significant, lowest link first), then by the packet's index among those
+    its chip sent. ``counts[c, i]`` is what this tick adds to chip ``c``'s diagnostic
+    counter ``i`` (LOC_MC / DUMP_MC of the sources, EXT_MC of every chip a packet
+    crossed)."""
+    n_chips = nb.shape[0]
+    n = keys.shape[0]
+    cap = n_chips * n + 64            # one delivery per chip per packet: enough unless
+    while True:                       # routes fork back onto chips already reached
+        counts = np.zeros((n_chips, 16), np.int64)
+        dl = np.empty((cap, 4), np.int64)
+        fr = np.empty((2, 6 * cap, 4), np.int64)
+        rows = np.empty((cap, 4), np.int64)
+        blocks = np.empty((n_chips * src_chips.shape[0] + 1, 4), np.int64)
+        per_chip = np.zeros(n_chips + 1, np.int64)
+        used = np.zeros(2, np.int64)
+        if _route_all(keys, payloads, flags, seg, src_chips, nb, tab_off, tab_key, tab_mask,
+                      tab_route, max_hops, counts, dl, fr, rows, blocks, per_chip, used):
+            return rows[:used[0]], blocks[:used[1]], counts
+        cap *= 4
+
+
+@njit(cache=True)
+def mc_gather_blocks(rows, blocks, sel):
+    """The blocks ``blocks[sel]`` with their rows made contiguous, in that order ->
+    ``(rows, blocks)`` (what one tick message to another worker carries)."""
+    n = 0
+    for j in sel:
+        n += blocks[j, 3] - blocks[j, 2]
+    out = np.empty((n, 4), np.int64)
+    ob = np.empty((sel.shape[0], 4), np.int64)
+    r = 0
+    for i in range(sel.shape[0]):
+        j = sel[i]
+        a, b = blocks[j, 2], blocks[j, 3]
+        ob[i, 0] = blocks[j, 0]
+        ob[i, 1] = blocks[j, 1]
+        ob[i, 2] = r
+        for q in range(a, b):
+            for x in range(4):
+                out[r, x] = rows[q, x]
+            r += 1
+        ob[i, 3] = r
+    return out, ob
+
+
+@njit(cache=True)
+def mc_chip_deliveries(rows, blocks, chip):
+    """Chip ``chip``'s delivery rows of a tick, from the blocks of every source (the
+    worker's own and those other workers sent), in the order hop-by-hop routing hands
+    them over: its own chip's packets first, then the other source chips' in chip
+    index order (a block's rows are already in routing order)."""
+    n = 0
+    nsel = 0
+    for j in range(blocks.shape[0]):
+        if blocks[j, 1] == chip:
+            n += blocks[j, 3] - blocks[j, 2]
+            nsel += 1
+    keys = np.empty(nsel, np.int64)
+    idx = np.empty(nsel, np.int64)
+    m = 0
+    for j in range(blocks.shape[0]):
+        if blocks[j, 1] == chip:
+            s = blocks[j, 0]
+            keys[m] = -1 if s == chip else s
+            idx[m] = j
+            m += 1
+    order = np.argsort(keys)
+    out = np.empty((n, 4), np.int64)
+    r = 0
+    for i in range(nsel):
+        j = idx[order[i]]
+        for q in range(blocks[j, 2], blocks[j, 3]):
+            for x in range(4):
+                out[r, x] = rows[q, x]
+            r += 1
+    return out

@@ -33,20 +33,18 @@ Modelling choices (see also docs/regions.md):
 """
 from __future__ import annotations
 
-import copy
-
 import numpy as np
 from numba import njit
 
 from spinn_emu.core.app_core import KernelError
-from spinn_emu.core.tick_kernel import check_output
 from spinn_emu.memory import MemoryFault
 from spinn_emu.protocol import sdram_layout as L
 from spinn_emu.protocol.errors import ProtocolError
 
 from . import izk as _izk
 from . import lif as _lif
-from .recording import RecordingKernel
+from .recording import (RecordingChannels, RecordingKernel, channel_append,  # noqa: F401
+                        channel_append_pair)
 
 R = L.PopulationRegion
 
@@ -84,131 +82,141 @@ N_CF = 5
 # numba: spike processing
 # ---------------------------------------------------------------------------
 
-@njit(cache=True, inline="always")   # no per-spike call (array arguments, refcounts)
-def _find_entry(pt_key, pt_mask, spike):
-    """``population_table_position_in_the_master_pop_array``; -1 if no entry matches."""
-    imin = 0
-    imax = pt_key.shape[0]
-    while imin < imax:
-        imid = (imax + imin) >> 1
-        if (spike & pt_mask[imid]) == pt_key[imid]:
-            return imid
-        elif pt_key[imid] < spike:
-            imin = imid + 1
-        else:
-            imax = imid
-    return -1
-
-
-@njit(cache=True, inline="always")   # no per-spike call (array arguments, refcounts)
-def _process_row(t, colour, colour_mask, r, row_off, row_words, ring, cf, k):
-    """``synapses_process_synaptic_row`` + ``process_fixed_synapses`` for row ``r``."""
-    colour_delay = ((t & colour_mask) - colour) & colour_mask
-    k[K_LATE] += colour_delay & 1
-    if colour_delay > k[K_MAX_LATE]:
-        k[K_MAX_LATE] = colour_delay
-    tib = cf[CF_TIB]
-    dms = cf[CF_DMS]
-    rb_mask = cf[CF_RB_MASK]
-    colour_delay_shifted = colour_delay << tib
-    masked_time = ((t - colour_delay) & cf[CF_DELAY_MASK]) << tib
-    a = row_off[r]
-    b = row_off[r + 1]
-    k[K_PRE_SYN] += b - a
-    for j in range(a, b):
-        w = np.int64(row_words[j])
-        d = w & dms
-        if d != 0 and d <= colour_delay_shifted:
-            k[K_SKIPPED] += 1
-            continue
-        idx = (w + masked_time) & rb_mask
-        acc = np.int64(ring[idx]) + (w >> 16)
-        if acc & 0x10000:
-            acc = 0xFFFF
-            k[K_SAT] += 1
-        ring[idx] = acc
-
-
-@njit(cache=True, inline="always")   # no per-spike call (array arguments, refcounts)
-def _process_spike(t, spike, pt_key, pt_mask, pt_start, pt_count, pt_ncb, pt_core_mask,
-                   pt_shift, pt_nn, al_valid, al_base, al_nrows, row_off, row_words, ring,
-                   cf, k):
-    """``population_table_get_first_address`` / ``_get_next_address`` + the rows."""
-    pos = _find_entry(pt_key, pt_mask, spike)
-    if pos < 0:
-        k[K_INVALID] += 1
-        return
-    ncb = pt_ncb[pos]
-    cm = pt_core_mask[pos]
-    sh = pt_shift[pos]
-    core_index = (spike >> sh) & cm
-    local = spike & (~(pt_mask[pos] | (cm << sh)) & 0xFFFFFFFF)
-    if ncb > 0:
-        colour_mask = (np.int64(1) << ncb) - 1
-        colour = local & colour_mask
-        nid = (local >> ncb) + core_index * pt_nn[pos]
-    else:
-        colour_mask = np.int64(0)
-        colour = np.int64(0)
-        nid = local + core_index * pt_nn[pos]
-    if ((t & colour_mask) - colour) & colour_mask:
-        k[K_LATE_TOTAL] += 1
-    found = False
-    start = pt_start[pos]
-    for j in range(start, start + pt_count[pos]):
-        if not al_valid[j]:
-            continue
-        found = True
-        if nid >= al_nrows[j]:
-            k[K_OOR] += 1
-            continue
-        r = al_base[j] + nid
-        k[K_PROCESSED] += 1
-        if r != k[K_LAST_ROW]:
-            k[K_DMAS] += 1
-            k[K_LAST_ROW] = r
-        _process_row(t, colour, colour_mask, r, row_off, row_words, ring, cf, k)
-    if not found:
-        k[K_GHOST] += 1
-
-
 @njit(cache=True)
 def _receive(t, keys, payloads, has_payload, pt, al, row_off, row_words, ring, cf, k):
     """One burst of packets: input buffer (with overflow counting), then every spike.
     ``pt`` rows: the master population table's key, mask, start, count, n_colour_bits,
     core_mask, mask_shift, n_neurons; ``al`` rows: the address list's valid, base row,
-    n_rows."""
-    pt_key = pt[0]
-    pt_mask = pt[1]
-    pt_start = pt[2]
-    pt_count = pt[3]
-    pt_ncb = pt[4]
-    pt_core_mask = pt[5]
-    pt_shift = pt[6]
-    pt_nn = pt[7]
-    al_valid = al[0]
-    al_base = al[1]
-    al_nrows = al[2]
+    n_rows.
+
+    Per spike (``population_table_get_first_address`` / ``_get_next_address``): the
+    binary search ``population_table_position_in_the_master_pop_array`` (no entry: an
+    invalid hit), then each valid address-list item's row
+    (``synapses_process_synaptic_row`` + ``process_fixed_synapses``): each weight goes
+    into slot ``(t - lateness + delay) mod D`` with uint16 saturation. Written as one
+    loop nest over 2-d indexing, with no helper taking arrays: numba increments and
+    decrements reference counts for every array a loop body binds or passes, which
+    per spike cost more than the spike itself. Allocation-free."""
+    n_pt = pt.shape[1]
+    tib = cf[CF_TIB]
+    dms = cf[CF_DMS]
+    rb_mask = cf[CF_RB_MASK]
+    delay_mask = cf[CF_DELAY_MASK]
     cap = cf[CF_CAPACITY]
+    # the counters are kept in locals and written back once: a store into ``k`` in
+    # the loops would make the compiler reload every table after it (may alias)
     accepted = np.int64(0)
-    k[K_LAST_ROW] = -1           # a new DMA chain: nothing in the row buffer yet
+    n_packets = np.int64(keys.shape[0])
+    n_overflow = np.int64(0)
+    n_invalid = np.int64(0)
+    n_late_total = np.int64(0)
+    n_oor = np.int64(0)
+    n_processed = np.int64(0)
+    n_dmas = np.int64(0)
+    n_late = np.int64(0)
+    max_late = k[K_MAX_LATE]
+    n_ghost = np.int64(0)
+    n_pre = np.int64(0)
+    n_skipped = np.int64(0)
+    n_sat = np.int64(0)
+    last_row = np.int64(-1)      # a new DMA chain: nothing in the row buffer yet
     for p in range(keys.shape[0]):
-        k[K_PACKETS] += 1
-        k[K_PKT_TICK] += 1
         reps = np.int64(1)
         if has_payload[p] != 0:
             reps = np.int64(payloads[p])
         room = cap - accepted
         take = reps if reps <= room else room
-        k[K_OVERFLOW] += reps - take
+        n_overflow += reps - take
         if take <= 0:
             continue
         accepted += take
         spike = np.int64(keys[p])
+        # the master population table entry (binary search)
+        pos = np.int64(-1)
+        imin = np.int64(0)
+        imax = np.int64(n_pt)
+        while imin < imax:
+            imid = (imax + imin) >> 1
+            if (spike & pt[1, imid]) == pt[0, imid]:
+                pos = imid
+                break
+            elif pt[0, imid] < spike:
+                imin = imid + 1
+            else:
+                imax = imid
+        if pos < 0:
+            n_invalid += take
+            continue
+        ncb = pt[4, pos]
+        cm = pt[5, pos]
+        sh = pt[6, pos]
+        core_index = (spike >> sh) & cm
+        local = spike & (~(pt[1, pos] | (cm << sh)) & 0xFFFFFFFF)
+        if ncb > 0:
+            colour_mask = (np.int64(1) << ncb) - 1
+            colour = local & colour_mask
+            nid = (local >> ncb) + core_index * pt[7, pos]
+        else:
+            colour_mask = np.int64(0)
+            colour = np.int64(0)
+            nid = local + core_index * pt[7, pos]
+        colour_delay = ((t & colour_mask) - colour) & colour_mask
+        colour_delay_shifted = colour_delay << tib
+        masked_time = ((t - colour_delay) & delay_mask) << tib
+        first = pt[2, pos]
+        last = first + pt[3, pos]
         for _ in range(take):
-            _process_spike(t, spike, pt_key, pt_mask, pt_start, pt_count, pt_ncb,
-                           pt_core_mask, pt_shift, pt_nn, al_valid, al_base, al_nrows,
-                           row_off, row_words, ring, cf, k)
+            if colour_delay:
+                n_late_total += 1
+            found = False
+            for j in range(first, last):
+                if not al[0, j]:
+                    continue
+                found = True
+                if nid >= al[2, j]:
+                    n_oor += 1
+                    continue
+                r = al[1, j] + nid
+                n_processed += 1
+                if r != last_row:
+                    n_dmas += 1
+                    last_row = r
+                # the row
+                n_late += colour_delay & 1
+                if colour_delay > max_late:
+                    max_late = colour_delay
+                a = row_off[r]
+                b = row_off[r + 1]
+                n_pre += b - a
+                for q in range(a, b):
+                    w = np.int64(row_words[q])
+                    d = w & dms
+                    if d != 0 and d <= colour_delay_shifted:
+                        n_skipped += 1
+                        continue
+                    idx = (w + masked_time) & rb_mask
+                    acc = np.int64(ring[idx]) + (w >> 16)
+                    if acc & 0x10000:
+                        acc = 0xFFFF
+                        n_sat += 1
+                    ring[idx] = acc
+            if not found:
+                n_ghost += 1
+    k[K_PACKETS] += n_packets
+    k[K_PKT_TICK] += n_packets
+    k[K_OVERFLOW] += n_overflow
+    k[K_INVALID] += n_invalid
+    k[K_LATE_TOTAL] += n_late_total
+    k[K_OOR] += n_oor
+    k[K_PROCESSED] += n_processed
+    k[K_DMAS] += n_dmas
+    k[K_LATE] += n_late
+    k[K_MAX_LATE] = max_late
+    k[K_GHOST] += n_ghost
+    k[K_PRE_SYN] += n_pre
+    k[K_SKIPPED] += n_skipped
+    k[K_SAT] += n_sat
+    k[K_LAST_ROW] = last_row
     if accepted > k[K_MAX_FILL]:
         k[K_MAX_FILL] = accepted
     k[K_SPIKES_RX] += accepted
@@ -282,6 +290,66 @@ def _neuron_record(t, rec, spiked, var_meta, var_idx, var_buf, bf_meta, bf_idx, 
     else:
         bf_count[0] += bf_inc[0]
     return mask
+
+
+# ---------------------------------------------------------------------------
+# numba: one core's timer callback (the same call for one core and for a batch)
+# ---------------------------------------------------------------------------
+
+MODEL_LIF = 0
+MODEL_IZK = 1
+# per-core scalars (int64 array ``sc``)
+SC_MODEL = 0            # MODEL_LIF / MODEL_IZK
+SC_N_STEPS = 1          # n_steps_per_timestep
+SC_DELAY_MASK = 2       # ring-buffer slots - 1
+SC_TIB = 3              # synapse_type_index_bits
+SC_SLOT_LEN = 4         # n_synapse_types << log_n_neurons
+SC_HAS_KEY = 5
+SC_COLOUR_MASK = 6
+SC_PPT_CHANNEL = 7      # packets-per-timestep channel, -1 if not recorded
+SC_BF_REC_WORDS = 8     # words of one spike record
+N_SC = 9
+# tick counters (int64 array ``tk``)
+TK_TICKS = 0            # ticks run
+TK_LAST = 1             # the last tick run
+
+
+@njit(cache=True)
+def neuron_core_tick(t, sc, params, syn, state, ring, rb_shifts, keys, rec, spiked,
+                     var_meta, var_idx, var_buf, bf_meta, bf_idx, bf_buf, k, tk,
+                     buf, cb, meta, out_keys, pos):
+    """Timer callback of one neuron core at its tick ``t``: record last tick's packet
+    count, transfer ring-buffer slot ``t mod D``, run the model, write one key per
+    spike from ``out_keys[pos]`` on, record into the pinned channels (``buf``, ``cb``,
+    ``meta``: :class:`.recording.RecordingChannels`). Returns the new ``pos``.
+    Allocation-free."""
+    if sc[SC_PPT_CHANNEL] >= 0:
+        channel_append_pair(buf, cb, meta, sc[SC_PPT_CHANNEL], t & 0xFFFFFFFF,
+                            k[K_PKT_TICK])
+    k[K_PKT_TICK] = 0
+    base = (t & sc[SC_DELAY_MASK]) << sc[SC_TIB]
+    syns = ring[base:base + sc[SC_SLOT_LEN]]
+    if sc[SC_MODEL] == MODEL_LIF:
+        n_spikes = _lif.lif_tick(params, syn, state, syns, rb_shifts, sc[SC_N_STEPS], rec,
+                                 spiked)
+    else:
+        n_spikes = _izk.izk_tick(params, syn, state, syns, rb_shifts, sc[SC_N_STEPS], rec,
+                                 spiked)
+    if n_spikes and sc[SC_HAS_KEY]:
+        m = _spike_keys(spiked, keys, t & sc[SC_COLOUR_MASK], out_keys[pos:])
+        k[K_SENT] += m
+        pos += m
+    mask = _neuron_record(t, rec, spiked, var_meta, var_idx, var_buf, bf_meta, bf_idx,
+                          bf_buf)
+    nv = var_meta.shape[1]
+    for j in range(nv):
+        if mask & (1 << j):
+            channel_append(buf, cb, meta, j, var_buf[j], 1 + var_meta[4, j])
+    if mask & (1 << nv):
+        channel_append(buf, cb, meta, nv, bf_buf, sc[SC_BF_REC_WORDS])
+    tk[TK_TICKS] += 1
+    tk[TK_LAST] = t
+    return pos
 
 
 # ---------------------------------------------------------------------------
@@ -397,95 +465,6 @@ class RegionReader:
             raise KernelError(f"{self.label(rid)}: {e}") from None
 
 
-class RecordingChannels:
-    """FEC ``recording.c`` channels: the header region lists ``{space, size|missing<<31,
-    data}`` per channel; the core allocates each buffer from the SDRAM heap (app_id, no
-    tag) unless the host already put a pointer there. Unlike FEC we keep ``size`` current
-    after every append, so the host can read the buffers during a run."""
-
-    def __init__(self, core, reader, rid, n_needed):
-        self.mem = reader.mem
-        self.addr = reader.pointer(rid)
-        chans = reader.parse(rid, L.parse_recording_header)
-        check_output(core, self.addr, 4 + 12 * len(chans), reader.label(rid))
-        if len(chans) < n_needed:
-            raise KernelError(f"{reader.label(rid)}: {len(chans)} recording channels, "
-                              f"{n_needed} needed")
-        self.space, self.size, self.data, self.missing = [], [], [], []
-        for i, ch in enumerate(chans):
-            data = ch.data
-            if ch.space and not data:
-                heap = getattr(core.chip, "sdram_heap", None)
-                data = heap.alloc(ch.space, core.app_id) if heap is not None else 0
-                if not data:
-                    raise KernelError(f"could not allocate recording channel {i} of "
-                                      f"{ch.space} bytes")
-            if ch.space:
-                check_output(core, data, ch.space, f"recording channel {i}")
-            self.space.append(ch.space)
-            self.size.append(0)
-            self.missing.append(False)
-            self.data.append(data)
-            self._write_header(i)
-        # the per-tick appends go straight to the SDRAM pages when the header and the
-        # buffer are plain SDRAM (no device mapped over them): the same bytes as
-        # Memory.write, without its address walk
-        hdr = self._sdram_offset(self.addr, 4 + 12 * len(chans))
-        self._fast = [None if hdr is None or not sp else self._sdram_offset(d, sp)
-                      for d, sp in zip(self.data, self.space)]
-        self._size_off = [None if hdr is None else hdr + 8 + 12 * i for i in range(len(chans))]
-
-    def _put(self, off, data):
-        """Memory._sdram_write(off, data), for the usual case in one line: a write
-        within one page that is already held as bytes."""
-        o = off & 0xFFF
-        if o + len(data) <= 0x1000:
-            page = self.mem._pages.get(off >> 12)
-            if page.__class__ is bytearray:
-                page[o:o + len(data)] = data
-                return
-        self.mem._sdram_write(off, data)
-
-    def _sdram_offset(self, addr, n):
-        try:
-            segs = list(self.mem._segments(addr, n))
-        except (MemoryFault, AttributeError):
-            return None
-        if len(segs) == 1 and segs[0][0] == "sdram":
-            return segs[0][2]
-        return None
-
-    def enabled(self, i) -> bool:
-        return i < len(self.space) and self.space[i] > 0
-
-    def _write_header(self, i):
-        ch = L.RecordingChannel(self.space[i], self.size[i], self.missing[i], self.data[i])
-        self.mem.write(self.addr + 4 + 12 * i,
-                       np.array(L.recording_channel_words(ch), dtype="<u4").tobytes())
-
-    def record(self, i, payload) -> bool:
-        """``recording_record``: append, or flag the channel as missing data."""
-        if not self.enabled(i):
-            return False
-        n = len(payload)
-        if self.size[i] + n > self.space[i]:
-            if not self.missing[i]:
-                self.missing[i] = True
-                self._write_header(i)
-            return False
-        size = self.size[i] + n
-        word = (size & 0x7FFFFFFF) | (int(self.missing[i]) << 31)
-        off = self._fast[i]
-        if off is not None:
-            self._put(off + self.size[i], payload)
-            self._put(self._size_off[i], word.to_bytes(4, "little"))
-        else:
-            self.mem.write(self.data[i] + self.size[i], payload)
-            self.mem.write_word(self.addr + 8 + 12 * i, word)
-        self.size[i] = size
-        return True
-
-
 def circular_buffer_capacity(size: int) -> int:
     """Usable entries of spinn_common ``circular_buffer_initialize(size)``."""
     real = 1 if size <= 1 else 1 << (int(size) - 1).bit_length()
@@ -517,9 +496,6 @@ class NeuronCore(RecordingKernel):
 
     # --- model hooks -----------------------------------------------------------
     def _model_initialise(self, words, n):
-        raise NotImplementedError
-
-    def _model_tick(self, syns):
         raise NotImplementedError
 
     # --- initialise --------------------------------------------------------------
@@ -584,6 +560,17 @@ class NeuronCore(RecordingKernel):
         self.rec = self.neurons.new_record()
         self.spiked = self.neurons.new_spiked()
         self.send_buf = np.zeros(n * max(1, self.neurons.n_steps), dtype=np.uint32)
+        sc = np.zeros(N_SC, np.int64)
+        sc[SC_MODEL] = self.model_id
+        sc[SC_N_STEPS] = self.neurons.n_steps
+        sc[SC_DELAY_MASK] = self.delay_mask
+        sc[SC_TIB] = self.tib
+        sc[SC_SLOT_LEN] = self.slot_len
+        sc[SC_HAS_KEY] = int(bool(self.has_key))
+        sc[SC_COLOUR_MASK] = self.colour_mask
+        sc[SC_PPT_CHANNEL] = -1 if self.ppt_channel is None else self.ppt_channel
+        sc[SC_BF_REC_WORDS] = self.bf_rec_words
+        self.sc = sc
         self._warm_up()
         self._initialised = True
         rates = "/".join(str(int(r)) for r in self.var_rate) + f"/{int(self.bf_rate[0])}"
@@ -595,25 +582,45 @@ class NeuronCore(RecordingKernel):
                  f"recording {'/'.join(self.recordables[:self.var_rate.size])}/spikes "
                  f"every {rates} ticks\n")
 
+    #: the arrays a worker's batch moves into its arenas (``spinn_emu.core.batch``), in
+    #: :func:`neuron_core_tick`'s order, then what spike processing (:func:`_receive`) needs
+    batch_fields = ("sc", "neurons.params", "neurons.syn", "neurons.state", "ring",
+                    "rb_shifts", "keys", "rec", "spiked", "var_meta", "var_idx", "var_buf",
+                    "bf_meta", "bf_idx", "bf_buf", "k", "tk", "recording.backing",
+                    "recording.cb", "recording.meta", "pt", "al", "row_off", "row_words",
+                    "cf")
+
+    def tick_args(self):
+        """The arrays :func:`neuron_core_tick` takes after ``t``."""
+        m, rc = self.neurons, self.recording
+        return (self.sc, m.params, m.syn, m.state, self.ring, self.rb_shifts, self.keys,
+                self.rec, self.spiked, self.var_meta, self.var_idx, self.var_buf,
+                self.bf_meta, self.bf_idx, self.bf_buf, self.k, self.tk, rc.backing, rc.cb,
+                rc.meta)
+
+    def rebound(self):
+        """A batch moved the arrays in ``batch_fields``: re-point what views them."""
+        self.recording.repin()
+        (self.pt_key, self.pt_mask, self.pt_start, self.pt_count, self.pt_ncb,
+         self.pt_core_mask, self.pt_shift, self.pt_nn) = self.pt
+        self.al_valid, self.al_base, self.al_nrows = self.al
+        self.var_src, self.var_rate, self.var_count, self.var_inc, self.var_nrec = self.var_meta
+        self.bf_rate, self.bf_count, self.bf_inc, self.bf_nrec, self.bf_nwords = (
+            self.bf_meta[i:i + 1] for i in range(5))
+
     def _warm_up(self):
         """Load the per-tick numba functions now (from numba's cache), not in the first
         tick: a real-time run must not start tens of ms late. They run on copies."""
-        saved = self.neurons, self.rec, self.spiked
-        try:
-            self.neurons = copy.deepcopy(saved[0])
-            self.rec, self.spiked = saved[1].copy(), saved[2].copy()
-            ring = self.ring.copy()
-            self._model_tick(ring[:self.slot_len])
-            if self.has_key:
-                _spike_keys(self.spiked, self.keys, 0, self.send_buf.copy())
-            _neuron_record(0, self.rec, self.spiked, self.var_meta.copy(), self.var_idx,
-                           self.var_buf.copy(), self.bf_meta.copy(), self.bf_idx,
-                           self.bf_buf.copy())
-            z = np.zeros(0, dtype=np.uint32)
-            _receive(np.int64(0), z, z, np.zeros(0, dtype=np.uint8), self.pt, self.al,
-                     self.row_off, self.row_words, ring, self.cf, self.k.copy())
-        finally:
-            self.neurons, self.rec, self.spiked = saved
+        args = list(self.tick_args())
+        args[-3] = np.zeros(1, np.uint8)     # not the recording's (large) backing: with
+        args = [a.copy() for a in args]      # no channel space nothing is written
+        args[-1][:] = 0
+        neuron_core_tick(0, *args, self.send_buf.copy(), 0)
+        z = np.zeros(0, dtype=np.uint32)
+        _receive(np.int64(0), z, z, np.zeros(0, dtype=np.uint8), self.pt, self.al,
+                 self.row_off, self.row_words, self.ring.copy(), self.cf, self.k.copy())
+        from spinn_emu.core.batch import warm_up
+        warm_up()
 
     def _load_synapses(self, rd, sp, n):
         pt = rd.parse(R.POPULATION_TABLE, L.parse_pop_table, required=False)
@@ -723,27 +730,12 @@ class NeuronCore(RecordingKernel):
         # channels: matrix vars, spikes, then sPyNNaker's packets-per-timestep if reserved
         self.recording = RecordingChannels(self.core, rd, R.RECORDING, nv + 1)
         self.ppt_channel = nv + 1 if self.recording.enabled(nv + 1) else None
-        self.ppt_buf = np.zeros(2, dtype="<u4")
 
     # --- per tick ----------------------------------------------------------------
     def tick(self, t, out):
-        self._commit()
-        k = self.k
-        if self.ppt_channel is not None:
-            self.ppt_buf[0] = t & 0xFFFFFFFF
-            self.ppt_buf[1] = k[K_PKT_TICK]
-            self.recording.record(self.ppt_channel, self.ppt_buf.tobytes())
-        k[K_PKT_TICK] = 0
-        base = (t & self.delay_mask) << self.tib
-        syns = self.ring[base:base + self.slot_len]
-        n_spikes = self._model_tick(syns)
-        if n_spikes and self.has_key:
-            m = _spike_keys(self.spiked, self.keys, t & self.colour_mask, self.send_buf)
+        m = neuron_core_tick(t, *self.tick_args(), self.send_buf, 0)
+        if m:
             out.send(self.send_buf[:m].copy())
-            k[K_SENT] += m
-        self._pending = _neuron_record(t, self.rec, self.spiked, self.var_meta, self.var_idx,
-                                       self.var_buf, self.bf_meta, self.bf_idx, self.bf_buf)
-        self.tick_done(t)
 
     def receive(self, t, keys, payloads, has_payload):
         keys = np.asarray(keys, dtype=np.uint32)
@@ -754,17 +746,7 @@ class NeuronCore(RecordingKernel):
                  self.row_words, self.ring, self.cf, self.k)
 
     def _commit(self):
-        p = self._pending
-        if not p:
-            return
-        self._pending = 0
-        nv = self.var_src.size
-        for j in range(nv):
-            if p & (1 << j):
-                self.recording.record(j, self.var_buf[j, :1 + self.var_nrec[j]]
-                                      .astype("<i4").tobytes())
-        if p & (1 << nv):
-            self.recording.record(nv, self.bf_buf[:self.bf_rec_words].astype("<u4").tobytes())
+        pass                        # neuron_core_tick records as it goes
 
     def _stop_counts(self):
         return f"{int(self.k[K_SENT])} spikes sent, {int(self.k[K_SPIKES_RX])} received"
@@ -792,14 +774,10 @@ class LifNeuronCore(NeuronCore):
     name = "lif"
     recordables = L.LIF_RECORDABLES
     rec_rows = (_lif.REC_V, _lif.REC_EXC, _lif.REC_INH)
+    model_id = MODEL_LIF
 
     def _model_initialise(self, words, n):
         return _lif.lif_initialise(words, n)
-
-    def _model_tick(self, syns):
-        m = self.neurons
-        return _lif.lif_tick(m.params, m.syn, m.state, syns, self.rb_shifts, m.n_steps,
-                             self.rec, self.spiked)
 
 
 class IzkNeuronCore(NeuronCore):
@@ -808,11 +786,7 @@ class IzkNeuronCore(NeuronCore):
     name = "izk"
     recordables = L.IZK_RECORDABLES
     rec_rows = (_izk.REC_V, _izk.REC_EXC, _izk.REC_INH, _izk.REC_U)
+    model_id = MODEL_IZK
 
     def _model_initialise(self, words, n):
         return _izk.izk_initialise(words, n)
-
-    def _model_tick(self, syns):
-        m = self.neurons
-        return _izk.izk_tick(m.params, m.syn, m.state, syns, self.rb_shifts, m.n_steps,
-                             self.rec, self.spiked)

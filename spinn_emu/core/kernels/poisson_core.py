@@ -23,8 +23,6 @@ Rate-change packets beyond spinn_common's circular-buffer capacity
 """
 from __future__ import annotations
 
-import copy
-
 import numpy as np
 from numba import njit
 
@@ -33,46 +31,113 @@ from spinn_emu.protocol import sdram_layout as L
 
 from . import poisson as _p
 from .neuron_core import RecordingChannels, RegionReader, circular_buffer_capacity
-from .recording import RecordingKernel
+from .recording import CH_MISSING, CH_SIZE, CH_SPACE, RecordingKernel, put_word
 
 R = L.PoissonRegion
 _REGION_NAMES = {int(r): r.name.lower().replace("_", " ") for r in R}
 
 
+# per-core scalars (int64 array ``sc``)
+SC_HAS_KEY = 0
+SC_COLOUR_MASK = 1
+SC_N_WORDS = 2          # bit-field words per buffer
+SC_SET_RATE_MASK = 3
+SC_FIRST_SOURCE = 4
+SC_N = 5
+SC_QUEUE_CAPACITY = 6   # rate changes the input buffer holds
+N_SC = 7
+# counters (int64 array ``pk``)
+PK_SPIKES = 0           # spikes generated
+PK_PACKETS = 1          # packets sent
+PK_APPLIED = 2          # rate changes applied
+PK_DROPPED = 3          # rate changes dropped (input buffer full)
+PK_QUEUED = 4           # rate changes waiting in ``queue`` for the next tick
+N_PK = 5
+
+
 @njit(cache=True)
-def _poisson_record(t, counts, n_words, buf):
-    """Fill ``buf`` with ``[t, n_buffers, n_buffers x n_words bitfield words]``.
-    Returns the record length in words (0 if nothing spiked)."""
+def _record_counts(t, counts, n_words, buf, cb, meta):
+    """Append ``{t, n_buffers, n_buffers x bitfield}`` to channel 0 if anything spiked
+    (buffer b has bit i set when source i spiked more than b times); as
+    ``channel_append`` when the channel is full."""
     nb = np.int64(0)
     for i in range(counts.shape[0]):
         if np.int64(counts[i]) > nb:
             nb = np.int64(counts[i])
-    if nb == 0:
-        return 0
-    end = 2 + nb * n_words
-    for w in range(2, end):
-        buf[w] = 0
-    for i in range(counts.shape[0]):
-        c = np.int64(counts[i])
-        bit = np.uint32(1) << np.uint32(i & 31)
-        for b in range(c):
-            buf[2 + b * n_words + (i >> 5)] |= bit
-    buf[0] = np.uint32(np.int64(t) & 0xFFFFFFFF)
-    buf[1] = np.uint32(nb)
-    return end
+    if nb == 0 or meta[0, CH_SPACE] == 0:
+        return
+    n = 2 + nb * n_words
+    size = meta[0, CH_SIZE]
+    if size + 4 * n > meta[0, CH_SPACE]:
+        if meta[0, CH_MISSING] == 0:
+            meta[0, CH_MISSING] = 1
+            put_word(buf, cb[0] + 8, (size & 0x7FFFFFFF) | (np.int64(1) << 31))
+        return
+    o = cb[1] + size
+    put_word(buf, o, np.int64(t) & 0xFFFFFFFF)
+    put_word(buf, o + 4, nb)
+    o += 8
+    n_src = counts.shape[0]
+    for b in range(nb):
+        for w in range(n_words):
+            word = np.int64(0)
+            for i in range(32 * w, min(32 * w + 32, n_src)):
+                if np.int64(counts[i]) > b:
+                    word |= np.int64(1) << (i & 31)
+            put_word(buf, o, word)
+            o += 4
+    size += 4 * n
+    meta[0, CH_SIZE] = size
+    put_word(buf, cb[0] + 8, (size & 0x7FFFFFFF) | (meta[0, CH_MISSING] << 31))
 
 
 @njit(cache=True)
-def _poisson_packets(counts, keys, colour, out_keys, out_payloads):
-    """``send_spike_mc_payload`` for each source that spiked: key | colour, payload = count."""
-    m = 0
-    c = np.uint32(colour)
-    for i in range(counts.shape[0]):
-        if counts[i] != 0:
-            out_keys[m] = keys[i] | c
-            out_payloads[m] = counts[i]
-            m += 1
-    return m
+def poisson_core_tick(t, sc, src, glob, seed, sched_first, sched_rate, sched_start,
+                      sched_end, sched_next, counts, keys, queue, pk, tk, buf, cb, meta,
+                      out_keys, out_payloads, out_flags, pos):
+    """Timer callback of one Poisson core at its tick ``t``: the queued rate changes in
+    arrival order, the draws, one packet (payload = count) per source that spiked from
+    ``out_*[pos]`` on, the spike record. Returns the new ``pos``. Allocation-free."""
+    for j in range(pk[PK_QUEUED]):
+        _p.poisson_live_rate(queue[j, 0], queue[j, 1], src, glob, seed)
+    pk[PK_APPLIED] += pk[PK_QUEUED]
+    pk[PK_QUEUED] = 0
+    total = _p.poisson_tick(t, src, glob, seed, sched_first, sched_rate, sched_start,
+                            sched_end, sched_next, counts)
+    if total:
+        pk[PK_SPIKES] += total
+        if sc[SC_HAS_KEY]:
+            c = np.uint32(t & sc[SC_COLOUR_MASK])
+            for i in range(counts.shape[0]):
+                if counts[i] != 0:
+                    out_keys[pos] = keys[i] | c
+                    out_payloads[pos] = counts[i]
+                    out_flags[pos] = 1
+                    pos += 1
+                    pk[PK_PACKETS] += 1
+        _record_counts(t, counts, sc[SC_N_WORDS], buf, cb, meta)
+    tk[0] += 1
+    tk[1] = t
+    return pos
+
+
+@njit(cache=True)
+def poisson_core_receive(keys, payloads, has_payload, sc, queue, pk):
+    """``multicast_packet_callback`` (MC-with-payload only): queue rate changes for the
+    next tick, or count them dropped when the input buffer is full."""
+    for p in range(keys.shape[0]):
+        if has_payload[p] == 0:
+            continue
+        sid = np.int64(np.uint32(keys[p]) & np.uint32(sc[SC_SET_RATE_MASK])) - sc[SC_FIRST_SOURCE]
+        if sid < 0 or sid >= sc[SC_N]:
+            continue
+        q = pk[PK_QUEUED]
+        if q < sc[SC_QUEUE_CAPACITY]:
+            queue[q, 0] = sid
+            queue[q, 1] = np.int64(payloads[p])
+            pk[PK_QUEUED] = q + 1
+        else:
+            pk[PK_DROPPED] += 1
 
 
 class PoissonSourceCore(RecordingKernel):
@@ -84,12 +149,12 @@ class PoissonSourceCore(RecordingKernel):
 
     def __init__(self, core):
         super().__init__(core)
-        self.spikes_generated = 0
-        self.packets_sent = 0
-        self.rate_changes_applied = 0
-        self.rate_changes_dropped = 0
-        self._queue_ids = []
-        self._queue_payloads = []
+        self.pk = np.zeros(N_PK, np.int64)
+
+    spikes_generated = property(lambda self: int(self.pk[PK_SPIKES]))
+    packets_sent = property(lambda self: int(self.pk[PK_PACKETS]))
+    rate_changes_applied = property(lambda self: int(self.pk[PK_APPLIED]))
+    rate_changes_dropped = property(lambda self: int(self.pk[PK_DROPPED]))
 
     def initialise(self):
         core = self.core
@@ -126,9 +191,19 @@ class PoissonSourceCore(RecordingKernel):
         self.counts = self.model.new_counts()
         self.send_keys = np.zeros(n, dtype=np.uint32)
         self.send_payloads = np.zeros(n, dtype=np.uint32)
+        self.send_flags = np.zeros(n, dtype=np.uint8)
         self.n_words = L.bit_field_words(n)
-        self.rec_buf = np.zeros(2 + max(1, g.max_spikes_per_tick) * self.n_words, dtype=np.uint32)
-        self.rate_change_capacity = circular_buffer_capacity(2 * n + 1) // 2
+        cap = circular_buffer_capacity(2 * n + 1) // 2
+        self.queue = np.zeros((max(1, cap), 2), np.int64)
+        sc = np.zeros(N_SC, np.int64)
+        sc[SC_HAS_KEY] = int(bool(self.has_key))
+        sc[SC_COLOUR_MASK] = self.colour_mask
+        sc[SC_N_WORDS] = self.n_words
+        sc[SC_SET_RATE_MASK] = self.set_rate_mask
+        sc[SC_FIRST_SOURCE] = self.first_source_id
+        sc[SC_N] = n
+        sc[SC_QUEUE_CAPACITY] = cap
+        self.sc = sc
         self.recording = RecordingChannels(core, rd, R.SPIKE_HISTORY, 1)
         rd.pointer(R.PROVENANCE)
         self.check_output_region(R.PROVENANCE, rd.label(R.PROVENANCE))
@@ -143,65 +218,53 @@ class PoissonSourceCore(RecordingKernel):
                  f"seed {list(g.seed)}, recording "
                  f"{'on' if self.recording.enabled(0) else 'off'}\n")
 
+    #: the arrays a worker's batch moves into its arenas, in :func:`poisson_core_tick`'s order
+    batch_fields = ("sc", "model.src", "model.glob", "model.seed", "model.sched_first",
+                    "model.sched_rate", "model.sched_start", "model.sched_end",
+                    "model.sched_next", "counts", "keys", "queue", "pk", "tk",
+                    "recording.backing", "recording.cb", "recording.meta")
+
+    def tick_args(self):
+        """The arrays :func:`poisson_core_tick` takes after ``t``."""
+        m, rc = self.model, self.recording
+        return (self.sc, m.src, m.glob, m.seed, m.sched_first, m.sched_rate, m.sched_start,
+                m.sched_end, m.sched_next, self.counts, self.keys, self.queue, self.pk,
+                self.tk, rc.backing, rc.cb, rc.meta)
+
+    def rebound(self):
+        """A batch moved the arrays in ``batch_fields``: re-point the pinned SDRAM."""
+        self.recording.repin()
+
     def _warm_up(self):
         """Load the per-tick numba functions now (from numba's cache), not in the first
         tick: a real-time run must not start tens of ms late. They run on copies."""
-        m = copy.deepcopy(self.model)
-        counts = self.counts.copy()
-        m.tick(0, counts)
-        if self.n:
-            _p.poisson_live_rate(0, 0, m.src, m.glob, m.seed)
-        if self.has_key:
-            _poisson_packets(counts, self.keys, 0, self.send_keys.copy(),
-                             self.send_payloads.copy())
-        need = 2 + int(counts.max(initial=0)) * self.n_words
-        _poisson_record(0, counts, self.n_words,
-                        np.zeros(max(need, self.rec_buf.size), dtype=np.uint32))
+        args = list(self.tick_args())
+        args[-3] = np.zeros(1, np.uint8)     # not the recording's (large) backing: with
+        args = [a.copy() for a in args]      # no channel space nothing is written
+        args[-1][:] = 0
+        poisson_core_tick(0, *args, self.send_keys.copy(), self.send_payloads.copy(),
+                          self.send_flags.copy(), 0)
+        z = np.zeros(0, np.uint32)
+        poisson_core_receive(z, z, np.zeros(0, np.uint8), args[0], args[11], args[12])
+        from spinn_emu.core.batch import warm_up
+        warm_up()
 
     # --- per tick ----------------------------------------------------------------
     def tick(self, t, out):
-        self._commit()
-        m = self.model
-        for sid, payload in zip(self._queue_ids, self._queue_payloads):
-            _p.poisson_live_rate(sid, payload, m.src, m.glob, m.seed)
-            self.rate_changes_applied += 1
-        self._queue_ids.clear()
-        self._queue_payloads.clear()
-        total = m.tick(t, self.counts)
-        if total:
-            self.spikes_generated += int(total)
-            if self.has_key:
-                m = _poisson_packets(self.counts, self.keys, t & self.colour_mask,
-                                     self.send_keys, self.send_payloads)
-                out.send(self.send_keys[:m].copy(), self.send_payloads[:m].copy())
-                self.packets_sent += m
-            if self.recording.enabled(0):
-                need = 2 + int(self.counts.max()) * self.n_words
-                if need > self.rec_buf.size:       # expand_spike_recording_buffer
-                    self.rec_buf = np.zeros(need, dtype=np.uint32)
-                self._pending = _poisson_record(t, self.counts, self.n_words, self.rec_buf)
-        self.tick_done(t)
+        m = poisson_core_tick(t, *self.tick_args(), self.send_keys, self.send_payloads,
+                              self.send_flags, 0)
+        if m:
+            out.send(self.send_keys[:m].copy(), self.send_payloads[:m].copy())
 
     def receive(self, t, keys, payloads, has_payload):
-        """``multicast_packet_callback`` (MC-with-payload only): queue rate changes."""
         keys = np.asarray(keys, dtype=np.uint32)
-        if keys.size == 0:
-            return
-        sel = np.asarray(has_payload, dtype=np.uint8) != 0
-        ids = (keys[sel] & np.uint32(self.set_rate_mask)).astype(np.int64) - self.first_source_id
-        pl = np.asarray(payloads, dtype=np.uint32)[sel]
-        ok = (ids >= 0) & (ids < self.n)
-        for sid, payload in zip(ids[ok].tolist(), pl[ok].tolist()):
-            if len(self._queue_ids) < self.rate_change_capacity:
-                self._queue_ids.append(sid)
-                self._queue_payloads.append(payload)
-            else:
-                self.rate_changes_dropped += 1
+        if keys.size:
+            poisson_core_receive(keys, np.asarray(payloads, dtype=np.uint32),
+                                 np.asarray(has_payload, dtype=np.uint8), self.sc,
+                                 self.queue, self.pk)
 
     def _commit(self):
-        if self._pending:
-            self.recording.record(0, self.rec_buf[:self._pending].astype("<u4").tobytes())
-            self._pending = 0
+        pass                        # poisson_core_tick records as it goes
 
     def _stop_counts(self):
         return f"{self.spikes_generated} spikes in {self.packets_sent} packets"

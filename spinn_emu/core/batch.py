@@ -1,0 +1,283 @@
+"""A worker's compiled cores: one tick's work for all of them in two numba calls.
+
+The neuron cores (``lif``, ``izk``) and Poisson sources a worker runs are a
+*batch*. Their state lives in a few flat arrays, one *arena* per dtype: when the
+batch is made, every array a kernel names in ``batch_fields`` is copied into
+its arena and the kernel's attribute rebound to that slice (reshaped, still
+C-contiguous), so the kernel object, SC&MP and provenance go on seeing the same
+state, and the pinned SDRAM of its recording channels moves with it
+(``kernel.rebound()``). ``dirs[j, f] = (offset, rows, cols)`` finds field ``f``
+of batch core ``j`` in its arena. A numba call takes a dozen arrays, whatever
+the number of cores (a numba list of arrays costs ~3 us per call to unbox).
+
+* :func:`batch_tick` -- every core's timer callback in the engine's order (chip
+  by chip, core by core): the same :func:`~.kernels.neuron_core.neuron_core_tick`
+  / :func:`~.kernels.poisson_core.poisson_core_tick` a single core runs, its
+  packets appended to one buffer (core ``j``'s are ``start[j]:start[j + 1]``);
+* :func:`batch_receive` -- every local chip's deliveries of the tick (the rows
+  :func:`spinn_emu.router.mc.mc_route_chips` made, in the engine's order) grouped
+  per core (:func:`~spinn_emu.router.mc.mc_group_deliveries`) and processed by
+  the batch's cores (spike processing / rate changes); the grouped packets are
+  returned for the cores outside the batch (injector, gatherer), which the
+  engine serves in Python.
+
+Recording goes straight into the cores' pinned SDRAM channels, so nothing of a
+batch core is left for Python at the end of a tick. Kernels with Python per-tick
+work (live I/O) stay outside, with the ``tick``/``receive``/``end_tick``
+interface of :mod:`spinn_emu.core.tick_kernel`.
+"""
+import numpy as np
+from numba import njit
+
+from spinn_emu.router.mc import mc_chip_deliveries, mc_group_deliveries
+
+from .kernels import neuron_core as nc
+from .kernels import poisson_core as pc
+
+NEURON = 1
+POISSON = 2
+# columns of ``cfg`` (one row per batch core, in engine order)
+B_KIND = 0          # NEURON / POISSON
+B_TIME_BASE = 1     # board tick of the core's local tick 0
+B_CHIP = 2          # slot of the core's chip among the worker's chips
+B_P = 3             # the core's processor number
+N_B = 4
+
+#: the arenas, by dtype, in the order the compiled calls take them
+ARENA_DTYPES = (np.int32, np.uint32, np.uint16, np.uint8, np.int64, np.uint64)
+_ARENA = {np.dtype(d): i for i, d in enumerate(ARENA_DTYPES)}
+MAX_FIELDS = max(len(nc.NeuronCore.batch_fields), len(pc.PoissonSourceCore.batch_fields))
+
+# neuron fields (nc.NeuronCore.batch_fields order)
+NF_SC, NF_PARAMS, NF_SYN, NF_STATE, NF_RING, NF_RB_SHIFTS, NF_KEYS, NF_REC = range(8)
+NF_SPIKED, NF_VAR_META, NF_VAR_IDX, NF_VAR_BUF, NF_BF_META, NF_BF_IDX = range(8, 14)
+NF_BF_BUF, NF_K, NF_TK, NF_REC_BUF, NF_REC_CB, NF_REC_META, NF_PT, NF_AL = range(14, 22)
+NF_ROW_OFF, NF_ROW_WORDS, NF_CF = range(22, 25)
+# Poisson fields (pc.PoissonSourceCore.batch_fields order)
+PF_SC, PF_SRC, PF_GLOB, PF_SEED, PF_FIRST, PF_RATE, PF_START, PF_END = range(8)
+PF_NEXT, PF_COUNTS, PF_KEYS, PF_QUEUE, PF_PK, PF_TK, PF_REC_BUF, PF_REC_CB = range(8, 16)
+PF_REC_META = 16
+
+
+def batch_kind(kernel):
+    """NEURON / POISSON for a started kernel the batch can run, else 0."""
+    if not getattr(kernel, "_initialised", False):
+        return 0
+    if isinstance(kernel, nc.NeuronCore):
+        return NEURON
+    if isinstance(kernel, pc.PoissonSourceCore):
+        return POISSON
+    return 0
+
+
+def _get(obj, path):
+    for name in path.split("."):
+        obj = getattr(obj, name)
+    return obj
+
+
+def _set(obj, path, value):
+    *head, last = path.split(".")
+    for name in head:
+        obj = getattr(obj, name)
+    setattr(obj, last, value)
+
+
+def _copy_into(dst, src):
+    """dst[:] = src, leaving the untouched (zero) 4 KiB pages of a large array
+    unwritten, so that a recording buffer's unused space stays unresident."""
+    if src.size < 1 << 16:
+        dst[...] = src
+        return
+    flat_d, flat_s = dst.reshape(-1), src.reshape(-1)
+    step = 4096 // src.itemsize
+    for a in range(0, flat_s.size, step):
+        chunk = flat_s[a:a + step]
+        if chunk.any():
+            flat_d[a:a + step] = chunk
+
+
+class CoreBatch:
+    """The batch of ``cores`` (AppCores whose kernels :func:`batch_kind` accepts, in the
+    engine's order) on the worker's ``chips`` (chip indices, in order), with
+    ``n_cores`` cores per chip."""
+
+    def __init__(self, cores, chips, n_cores):
+        self.n_cores = n_cores
+        self.cores = cores
+        self.kernels = [c.kernel for c in cores]
+        slot = {c: i for i, c in enumerate(chips)}
+        self.cfg = np.zeros((len(cores), N_B), np.int64)
+        self.dirs = np.zeros((len(cores), MAX_FIELDS, 3), np.int64)
+        sizes = [0] * len(ARENA_DTYPES)
+        fields = []
+        n_out = 0
+        for j, (c, k) in enumerate(zip(cores, self.kernels)):
+            row = self.cfg[j]
+            row[B_KIND] = batch_kind(k)
+            row[B_TIME_BASE] = c.time_base
+            row[B_CHIP] = slot[c.chip.index]
+            row[B_P] = c.p
+            n_out += k.send_buf.size if row[B_KIND] == NEURON else k.n
+            for f, path in enumerate(k.batch_fields):
+                a = _get(k, path)
+                if not a.flags.c_contiguous or a.ndim > 2:
+                    raise ValueError(f"{k.name}.{path} is not a contiguous 1-d/2-d array")
+                ai = _ARENA[a.dtype]
+                self.dirs[j, f] = (sizes[ai], a.shape[0], a.shape[1] if a.ndim == 2 else 0)
+                sizes[ai] += a.size
+                fields.append((k, path, a, ai))
+        self.arenas = [np.zeros(max(1, n), d) for n, d in zip(sizes, ARENA_DTYPES)]
+        pos = [0] * len(ARENA_DTYPES)
+        for k, path, a, ai in fields:
+            view = self.arenas[ai][pos[ai]:pos[ai] + a.size].reshape(a.shape)
+            pos[ai] += a.size
+            _copy_into(view, a)
+            _set(k, path, view)
+        for k in self.kernels:
+            k.rebound()
+        self.out_keys = np.zeros(n_out + 1, np.uint32)
+        self.out_payloads = np.zeros(n_out + 1, np.uint32)
+        self.out_flags = np.zeros(n_out + 1, np.uint8)
+        self.start = np.zeros(len(cores) + 1, np.int64)
+        self.alive = np.ones(len(cores), np.uint8)
+
+    def tick(self, t):
+        """Every core's timer callback at board tick ``t``; core ``j``'s packets are
+        ``out_*[start[j]:start[j + 1]]``."""
+        batch_tick(t, self.cfg, self.dirs, *self.arenas, self.out_keys, self.out_payloads,
+                   self.out_flags, self.start)
+
+    def receive(self, t, rows, blocks, chips):
+        """Deliver the tick's packets to the worker's chips (``chips``, by slot): the
+        blocks (source chip, destination chip, a, b) of ``rows`` from every source
+        (see :func:`spinn_emu.router.mc.mc_route_chips`) -> (keys, payloads,
+        has_payload, start): chip slot ``s`` core ``p``'s packets are
+        ``start[s, p]:start[s, p + 1]``."""
+        return batch_receive(t, self.cfg, self.dirs, self.alive, rows, blocks, chips,
+                             self.n_cores, *self.arenas)
+
+
+# --- views of a core's fields in the arenas ----------------------------------------
+
+@njit(cache=True, inline="always")
+def _v1(arena, d, f):
+    o = d[f, 0]
+    return arena[o:o + d[f, 1]]
+
+
+@njit(cache=True, inline="always")
+def _v2(arena, d, f):
+    o = d[f, 0]
+    return arena[o:o + d[f, 1] * d[f, 2]].reshape((d[f, 1], d[f, 2]))
+
+
+@njit(cache=True)
+def _neuron_tick(t, d, i32, u32, u16, u8, i64, out_keys, pos):
+    return nc.neuron_core_tick(
+        t, _v1(i64, d, NF_SC), _v2(i32, d, NF_PARAMS), _v2(u32, d, NF_SYN),
+        _v2(i32, d, NF_STATE), _v1(u16, d, NF_RING), _v1(u32, d, NF_RB_SHIFTS),
+        _v1(u32, d, NF_KEYS), _v2(i32, d, NF_REC), _v1(u8, d, NF_SPIKED),
+        _v2(i64, d, NF_VAR_META), _v2(i64, d, NF_VAR_IDX), _v2(i32, d, NF_VAR_BUF),
+        _v1(i64, d, NF_BF_META), _v1(i64, d, NF_BF_IDX), _v1(u32, d, NF_BF_BUF),
+        _v1(i64, d, NF_K), _v1(i64, d, NF_TK), _v1(u8, d, NF_REC_BUF),
+        _v1(i64, d, NF_REC_CB), _v2(i64, d, NF_REC_META), out_keys, pos)
+
+
+@njit(cache=True)
+def _poisson_tick(t, d, u32, u8, i64, u64, out_keys, out_payloads, out_flags, pos):
+    return pc.poisson_core_tick(
+        t, _v1(i64, d, PF_SC), _v2(u32, d, PF_SRC), _v1(i64, d, PF_GLOB),
+        _v1(u32, d, PF_SEED), _v1(i64, d, PF_FIRST), _v1(u64, d, PF_RATE),
+        _v1(u32, d, PF_START), _v1(u32, d, PF_END), _v1(u32, d, PF_NEXT),
+        _v1(u32, d, PF_COUNTS), _v1(u32, d, PF_KEYS), _v2(i64, d, PF_QUEUE),
+        _v1(i64, d, PF_PK), _v1(i64, d, PF_TK), _v1(u8, d, PF_REC_BUF),
+        _v1(i64, d, PF_REC_CB), _v2(i64, d, PF_REC_META), out_keys, out_payloads,
+        out_flags, pos)
+
+
+@njit(cache=True)
+def batch_tick(t, cfg, dirs, i32, u32, u16, u8, i64, u64, out_keys, out_payloads,
+               out_flags, start):
+    """Every batch core's timer callback at board tick ``t`` (see the module doc)."""
+    pos = 0
+    for j in range(cfg.shape[0]):
+        start[j] = pos
+        tl = t - cfg[j, B_TIME_BASE]
+        d = dirs[j]
+        if cfg[j, B_KIND] == NEURON:
+            a = pos
+            pos = _neuron_tick(tl, d, i32, u32, u16, u8, i64, out_keys, pos)
+            for q in range(a, pos):
+                out_payloads[q] = 0
+                out_flags[q] = 0
+        else:
+            pos = _poisson_tick(tl, d, u32, u8, i64, u64, out_keys, out_payloads, out_flags,
+                                pos)
+    start[cfg.shape[0]] = pos
+
+
+@njit(cache=True)
+def batch_receive(t, cfg, dirs, alive, rows, blocks, chips, n_cores, i32, u32, u16, u8,
+                  i64, u64):
+    """Each local chip's deliveries in routing order
+    (:func:`~spinn_emu.router.mc.mc_chip_deliveries`), grouped per core, processed on
+    the batch's cores that still run the kernel they began the tick with (``alive``)."""
+    n_slots = chips.shape[0]
+    starts = np.zeros((n_slots, n_cores + 1), np.int64)
+    grouped = []
+    total = 0
+    for s in range(n_slots):
+        ok, op, of, st = mc_group_deliveries(mc_chip_deliveries(rows, blocks, chips[s]),
+                                             n_cores)
+        grouped.append((ok, op, of))
+        for p in range(n_cores + 1):
+            starts[s, p] = total + st[p]
+        total += st[n_cores]
+    keys = np.empty(total, np.uint32)
+    payloads = np.empty(total, np.uint32)
+    flags = np.empty(total, np.uint8)
+    for s in range(n_slots):
+        ok, op, of = grouped[s]
+        o = starts[s, 0]
+        for q in range(ok.shape[0]):
+            keys[o + q] = ok[q]
+            payloads[o + q] = op[q]
+            flags[o + q] = of[q]
+    for j in range(cfg.shape[0]):
+        if not alive[j]:
+            continue
+        s = cfg[j, B_CHIP]
+        p = cfg[j, B_P]
+        a = starts[s, p]
+        b = starts[s, p + 1]
+        if b <= a:
+            continue
+        tl = t - cfg[j, B_TIME_BASE]
+        d = dirs[j]
+        if cfg[j, B_KIND] == NEURON:
+            nc._receive(tl, keys[a:b], payloads[a:b], flags[a:b], _v2(i64, d, NF_PT),
+                        _v2(i64, d, NF_AL), _v1(i64, d, NF_ROW_OFF),
+                        _v1(u32, d, NF_ROW_WORDS), _v1(u16, d, NF_RING),
+                        _v1(i64, d, NF_CF), _v1(i64, d, NF_K))
+        else:
+            pc.poisson_core_receive(keys[a:b], payloads[a:b], flags[a:b],
+                                    _v1(i64, d, PF_SC), _v2(i64, d, PF_QUEUE),
+                                    _v1(i64, d, PF_PK))
+    return keys, payloads, flags, starts
+
+
+_warm = False
+
+
+def warm_up():
+    """Load the batch's compiled calls (from numba's cache) once per process, while a
+    kernel starts (under its heartbeat grace), not in a run's first tick."""
+    global _warm
+    if _warm:
+        return
+    _warm = True
+    b = CoreBatch([], [], 18)
+    b.tick(0)
+    b.receive(0, np.zeros((0, 4), np.int64), np.zeros((0, 4), np.int64),
+              np.zeros(1, np.int64))
