@@ -64,9 +64,10 @@ def count_state(conn, app_id, state):
     return rep.args[0] if rep.args else 0
 
 
-def wait_for_state(conn, app_id, state, n, timeout=10.0):
-    """Poll CMD_COUNT until ``n`` cores of ``app_id`` are in ``state``. A board too
-    busy to answer one poll (cores initialising) is polled again until ``timeout``."""
+def wait_for_state(conn, app_id, state, n, timeout=10.0, poll=0.05):
+    """Poll CMD_COUNT every ``poll`` s until ``n`` cores of ``app_id`` are in ``state``.
+    A board too busy to answer one poll (cores initialising) is polled again until
+    ``timeout``."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         try:
@@ -75,7 +76,7 @@ def wait_for_state(conn, app_id, state, n, timeout=10.0):
         except ScpError as e:
             if e.rc is not None:                 # a real refusal, not a busy board
                 raise
-        time.sleep(0.05)
+        time.sleep(poll)
     raise TimeoutError(f"{n} cores of app {app_id} did not reach {CpuState(state).name}")
 
 

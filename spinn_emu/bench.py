@@ -136,7 +136,8 @@ def run_once(conn, machine, app_id, ticks):
     n = sn.load(conn, m, app_id)
     t0 = time.monotonic()
     sn.start(conn, app_id)
-    ctl.wait_for_state(conn, app_id, CpuState.CPU_STATE_PAUSE, n, timeout=600)
+    # polled every 5 ms (the default 50 ms would add up to 25 us per tick at 2000 ticks)
+    ctl.wait_for_state(conn, app_id, CpuState.CPU_STATE_PAUSE, n, timeout=600, poll=0.005)
     wall = time.monotonic() - t0
     n_spikes = len(sn.spikes(conn, m, "exc")) + len(sn.spikes(conn, m, "inh"))
     ctl.stop_application(conn, app_id)
@@ -363,7 +364,7 @@ def main(argv=None):
     ap = OneLineParser(prog="python -m spinn_emu.bench", description=__doc__)
     ap.add_argument("--seconds", type=float, default=2.0, help="biological seconds per run")
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--workers", default="default,4",
+    ap.add_argument("--workers", default="default,2,4",
                     help="comma-separated worker counts for the emulator ('default' or N)")
     ap.add_argument("--ref-python", metavar="PYTHON",
                     help="interpreter with nest-simulator 3.10 and brian2 2.9 (make bench's "

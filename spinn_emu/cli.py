@@ -66,8 +66,8 @@ def main(argv=None):
                    help="board: spinn3 (default) or mesh:WxH, a synthetic W x H mesh "
                         "without wrap-around (e.g. mesh:3x1, a line of three chips)")
     b.add_argument("--workers", type=int, metavar="N",
-                   help="worker processes hosting the chips (default: one per CPU core, "
-                        "2..4; 1 puts every chip in one process)")
+                   help="worker processes hosting the chips (default: one per two CPU "
+                        "cores, 1..4; 4 keeps one chip per process)")
     b.add_argument("--host", type=_host, default=C.DEFAULT_HOST,
                    help=f"IPv4 address to bind (default {C.DEFAULT_HOST}; loopback only "
                         "unless told otherwise)")

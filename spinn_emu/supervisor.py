@@ -38,8 +38,12 @@ class BoardError(Exception):
 
 
 def default_workers():
-    """As many workers as cores, at least 2 (the board stays multi-process), at most 4."""
-    return max(2, min(4, os.cpu_count() or 2))
+    """One worker per two cores, 1..4: workers tick in lockstep, so each needs a core
+    of its own, and the host program (the client, an arm simulation) needs one too.
+    Measured on 2 cores (docs/performance.md): one worker runs the thesis reservoir
+    3-4x faster than two. The board stays multi-process either way (the supervisor,
+    its workers)."""
+    return max(1, min(4, (os.cpu_count() or 2) // 2))
 
 
 def place(machine, workers):

@@ -87,6 +87,7 @@ KIND_TABLE = 2                  # then n_a tables: (chip, n) u32, n keys, n mask
 _TABLE = struct.Struct("<II")
 EARLY_MAX_S = 0.0001            # a paced tick starts at most this much before its time
 FAST_BURST_S = 0.001            # fast pacing: back-to-back ticks between loop turns
+ALONE_TICKS = 8                 # ticks per compiled call of a worker alone on the board
 TABLE_POLL_S = 0.002            # look for a changed MC table this often between ticks
 STALL_TIMEOUT = 2.0             # a worker silent this long is probed: dead, or waited for
 _EMPTY_REC = np.zeros((0, 4), np.int64)
@@ -111,6 +112,7 @@ class _Plan:
     batch: CoreBatch       # the compiled ones
     py: list               # (core, kernel): the others, served in Python
     bounds: list           # chip slot s's batch rows are bounds[s]:bounds[s + 1]
+    bounds_arr: np.ndarray  # the same, as an array
     slot_of: dict          # chip index -> slot
     period: float          # see TickEngine._pacing
     first_end: int         # the earliest end_tick of a core, None if none
@@ -235,7 +237,7 @@ class TickEngine:
         ends = [c.end_tick for c in cores]
         self._plan = plan = _Plan(
             cores=cores, kernels=[c.kernel for c in cores], batch=batch, py=py,
-            bounds=bounds.tolist(), slot_of=slot_of, period=self._pacing(cores),
+            bounds=bounds.tolist(), bounds_arr=bounds, slot_of=slot_of, period=self._pacing(cores),
             first_end=min((e for e in ends if e is not None), default=None),
             last_end=(None if any(e is None for e in ends) else max(ends, default=0)),
             seen=self.w.cores_changed)
@@ -318,15 +320,54 @@ class TickEngine:
             # the loop serves the sockets (SC&MP answers while a network runs)
             self._burst_until = time.monotonic() + FAST_BURST_S
             try:
-                self.begin_tick()
-                while self._burst_next and time.monotonic() < self._burst_until:
+                while True:
+                    if self._run_alone():
+                        if time.monotonic() < self._burst_until:
+                            continue
+                        self._burst_next = True
+                        break
                     self._burst_next = False
                     self.begin_tick()
+                    if not (self._burst_next and time.monotonic() < self._burst_until):
+                        break
             finally:
                 self._burst_until = 0.0
             if self._burst_next:
                 self._burst_next = False
                 self._schedule()
+
+    def _run_alone(self):
+        """Fast pacing, no other worker, every running core in the batch: up to
+        ALONE_TICKS whole ticks in one compiled call (:func:`spinn_emu.core.batch.
+        batch_run`), stopping before the tick in which a core's run ends (that one
+        goes the usual way). False if this cannot be done now."""
+        if self._live or self.in_tick or not self.in_session:
+            return False
+        plan = self._tick_plan()
+        if plan.py or not plan.batch.cores or plan.period != 0:
+            return False
+        t = self.tick
+        k = ALONE_TICKS
+        if plan.first_end is not None:
+            k = min(k, plan.first_end - 1 - t)
+        if k <= 0:
+            return False
+        if self.session_start is None:
+            self.session_start = (time.monotonic(), self.ticks_run)
+        off, tk, tm, tr = self._board_table()
+        tc = _clock()
+        try:
+            plan.batch.run(t, k, plan.bounds_arr, self._local_arr, self._board_links(), off,
+                           tk, tm, tr, MAX_BOARD_HOPS, self._counters)
+        except Exception as e:                      # never lose the board
+            for c, kern in zip(plan.batch.cores, plan.batch.kernels):
+                c.kernel_failed(f"ticks {t}-{t + k - 1}: {e!r}", kern)
+        dt = _clock() - tc
+        self.busy["tick"] += dt
+        self.busy["compiled"] += dt
+        self.ticks_run += k
+        self.tick = t + k
+        return True
 
     # --- routing tables -----------------------------------------------------------
     def _versions(self):

@@ -23,6 +23,9 @@ import pytest
 _next_addr = itertools.count(10)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 WORKERS = os.environ.get("SPINN_EMU_TEST_WORKERS")
+# the fault tests kill one worker and expect the others' chips to answer: they need
+# at least two, whatever the default (one on a 2-core machine)
+FAULT_WORKERS = str(max(2, int(WORKERS or 0)))
 
 
 def die_with_parent():
@@ -130,8 +133,8 @@ def booted_board():
 
 @pytest.fixture
 def fresh_board():
-    """A booted board private to one test."""
-    b = Board(new_host(), booted=True)
+    """A booted board private to one test (at least two workers: see FAULT_WORKERS)."""
+    b = Board(new_host(), booted=True, workers=FAULT_WORKERS)
     yield b
     assert b.stop() == 0, b.output()
     b.cleanup()

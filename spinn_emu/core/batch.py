@@ -15,9 +15,9 @@ the number of cores (a numba list of arrays costs ~3 us per call to unbox).
   / :func:`~.kernels.poisson_core.poisson_core_tick` a single core runs, its
   packets appended to one buffer (core ``j``'s are ``start[j]:start[j + 1]``);
 * :func:`batch_receive` -- every local chip's deliveries of the tick (the rows
-  :func:`spinn_emu.router.mc.mc_route_chips` made, in the engine's order) grouped
-  per core (:func:`~spinn_emu.router.mc.mc_group_deliveries`) and processed by
-  the batch's cores (spike processing / rate changes); the grouped packets are
+  :func:`spinn_emu.router.mc.mc_route_chips` made, here and on the other
+  workers) in routing order (:func:`~spinn_emu.router.mc.mc_chip_order`), grouped
+  per core and processed by the batch's cores (spike processing / rate changes); the grouped packets are
   returned for the cores outside the batch (injector, gatherer), which the
   engine serves in Python.
 
@@ -29,7 +29,7 @@ interface of :mod:`spinn_emu.core.tick_kernel`.
 import numpy as np
 from numba import njit
 
-from spinn_emu.router.mc import mc_chip_deliveries, mc_group_deliveries
+from spinn_emu.router.mc import FLAG_SHIFT, mc_chip_order, mc_route_chips
 
 from .kernels import neuron_core as nc
 from .kernels import poisson_core as pc
@@ -148,6 +148,13 @@ class CoreBatch:
         batch_tick(t, self.cfg, self.dirs, *self.arenas, self.out_keys, self.out_payloads,
                    self.out_flags, self.start)
 
+    def run(self, t0, n_ticks, bounds, chips, nb, tab_off, tab_key, tab_mask, tab_route,
+            max_hops, counters):
+        """:func:`batch_run`: ``n_ticks`` whole ticks of a worker alone on the board."""
+        batch_run(t0, n_ticks, self.cfg, self.dirs, self.alive, bounds, chips, self.n_cores,
+                  nb, tab_off, tab_key, tab_mask, tab_route, max_hops, counters,
+                  self.out_keys, self.out_payloads, self.out_flags, self.start, *self.arenas)
+
     def receive(self, t, rows, blocks, chips):
         """Deliver the tick's packets to the worker's chips (``chips``, by slot): the
         blocks (source chip, destination chip, a, b) of ``rows`` from every source
@@ -220,30 +227,63 @@ def batch_tick(t, cfg, dirs, i32, u32, u16, u8, i64, u64, out_keys, out_payloads
 @njit(cache=True)
 def batch_receive(t, cfg, dirs, alive, rows, blocks, chips, n_cores, i32, u32, u16, u8,
                   i64, u64):
-    """Each local chip's deliveries in routing order
-    (:func:`~spinn_emu.router.mc.mc_chip_deliveries`), grouped per core, processed on
-    the batch's cores that still run the kernel they began the tick with (``alive``)."""
+    """Each local chip's deliveries in routing order (:func:`_chip_order`; the rows
+    and blocks of :func:`spinn_emu.router.mc.mc_route_chips`, from every source),
+    grouped per core, processed on the batch's cores that still run the kernel they
+    began the tick with (``alive``)."""
     n_slots = chips.shape[0]
     starts = np.zeros((n_slots, n_cores + 1), np.int64)
-    grouped = []
+    slot_of = np.full(1 + max(chips.max() if n_slots else 0, 0), -1, np.int64)
+    for s in range(n_slots):
+        slot_of[chips[s]] = s
+    for j in range(blocks.shape[0]):           # deliveries per core of each chip
+        c = blocks[j, 1]
+        if c >= slot_of.shape[0] or slot_of[c] < 0:
+            continue
+        s = slot_of[c]
+        for r in range(blocks[j, 2], blocks[j, 3]):
+            cores = rows[r, 3] & ((np.int64(1) << n_cores) - 1)
+            p = 0
+            while cores:                        # the set bits, lowest first
+                if cores & 1:
+                    starts[s, p + 1] += 1
+                cores >>= 1
+                p += 1
     total = 0
     for s in range(n_slots):
-        ok, op, of, st = mc_group_deliveries(mc_chip_deliveries(rows, blocks, chips[s]),
-                                             n_cores)
-        grouped.append((ok, op, of))
-        for p in range(n_cores + 1):
-            starts[s, p] = total + st[p]
-        total += st[n_cores]
+        starts[s, 0] = total
+        for p in range(n_cores):
+            starts[s, p + 1] += starts[s, p]
+        total = starts[s, n_cores]
     keys = np.empty(total, np.uint32)
     payloads = np.empty(total, np.uint32)
     flags = np.empty(total, np.uint8)
+    n_rows = rows.shape[0]
+    sel = np.empty(blocks.shape[0] + 1, np.int64)
+    order_keys = np.empty(n_rows + 1, np.int64)
+    ridx = np.empty(n_rows + 1, np.int64)
+    pos = np.empty(n_cores, np.int64)
     for s in range(n_slots):
-        ok, op, of = grouped[s]
-        o = starts[s, 0]
-        for q in range(ok.shape[0]):
-            keys[o + q] = ok[q]
-            payloads[o + q] = op[q]
-            flags[o + q] = of[q]
+        if starts[s, n_cores] == starts[s, 0]:
+            continue
+        n = mc_chip_order(rows, blocks, chips[s], sel, order_keys, ridx)
+        for p in range(n_cores):
+            pos[p] = starts[s, p]
+        for i in range(n):
+            r = ridx[i]
+            word = rows[r, 3]
+            flag = np.uint8((word >> FLAG_SHIFT) & 1)
+            cores = word & ((np.int64(1) << n_cores) - 1)
+            p = 0
+            while cores:
+                if cores & 1:
+                    q = pos[p]
+                    pos[p] = q + 1
+                    keys[q] = np.uint32(rows[r, 1])
+                    payloads[q] = np.uint32(rows[r, 2])
+                    flags[q] = flag
+                cores >>= 1
+                p += 1
     for j in range(cfg.shape[0]):
         if not alive[j]:
             continue
@@ -267,6 +307,38 @@ def batch_receive(t, cfg, dirs, alive, rows, blocks, chips, n_cores, i32, u32, u
     return keys, payloads, flags, starts
 
 
+@njit(cache=True)
+def batch_run(t0, n_ticks, cfg, dirs, alive, bounds, chips, n_cores, nb, tab_off, tab_key,
+              tab_mask, tab_route, max_hops, counters, out_keys, out_payloads, out_flags,
+              start, i32, u32, u16, u8, i64, u64):
+    """Board ticks ``t0 .. t0 + n_ticks - 1`` of a worker alone on the board whose cores
+    are all in the batch: per tick :func:`batch_tick`, the board route of the chips'
+    packets (``bounds[s]:bounds[s + 1]`` are chip slot ``s``'s cores) with its
+    diagnostic counts added to ``counters`` (chip slot x 16, wrapping as the 32-bit
+    registers do), and :func:`batch_receive` -- what one tick of the engine does, with
+    no Python between the ticks."""
+    n_slots = chips.shape[0]
+    seg = np.empty(n_slots + 1, np.int64)
+    for k in range(n_ticks):
+        t = t0 + k
+        batch_tick(t, cfg, dirs, i32, u32, u16, u8, i64, u64, out_keys, out_payloads,
+                   out_flags, start)
+        for s in range(n_slots + 1):
+            seg[s] = start[bounds[s]]
+        n = seg[n_slots]
+        rows, blocks, counts = mc_route_chips(out_keys[:n], out_payloads[:n], out_flags[:n],
+                                              seg, chips, nb, tab_off, tab_key, tab_mask,
+                                              tab_route, max_hops)
+        for s in range(n_slots):
+            c = chips[s]
+            for i in range(16):
+                if counts[c, i]:
+                    counters[s, i] = np.uint32((np.int64(counters[s, i]) + counts[c, i])
+                                               & 0xFFFFFFFF)
+        batch_receive(t, cfg, dirs, alive, rows, blocks, chips, n_cores, i32, u32, u16, u8,
+                      i64, u64)
+
+
 _warm = False
 
 
@@ -281,3 +353,7 @@ def warm_up():
     b.tick(0)
     b.receive(0, np.zeros((0, 4), np.int64), np.zeros((0, 4), np.int64),
               np.zeros(1, np.int64))
+    z = np.zeros(1, np.uint32)
+    counters = np.zeros((2, 32), np.uint32)[:, 4:20]      # a strided view, as in a worker
+    b.run(0, 0, np.zeros(2, np.int64), np.zeros(1, np.int64), np.full((1, 6), -1, np.int64),
+          np.zeros(2, np.int64), z, z, z, 1, counters)

@@ -29,6 +29,10 @@ SdpOverUdp = Struct(
 )
 
 MAX_UDP_SDP = UDP_PAD + SDP_HDR + MAX_SDP_DATA   # 282
+# the same formats compiled by construct (generated Python, ~3.5x faster): every
+# datagram and every live-output packet goes through them
+_SdpHeaderC = SdpHeader.compile()
+_SdpOverUdpC = SdpOverUdp.compile()
 
 
 def port_cpu(port, cpu):
@@ -86,12 +90,12 @@ def _header(msg):
 
 def encode_sdp_header(msg):
     """The 8 header bytes alone (used where SDP travels without the UDP pad)."""
-    return SdpHeader.build(_header(msg))
+    return _SdpHeaderC.build(_header(msg))
 
 
 def encode_udp(msg):
     """SDP message -> UDP payload (with the 2 pad bytes)."""
-    return SdpOverUdp.build(dict(pad=msg.pad, header=_header(msg), data=msg.data))
+    return _SdpOverUdpC.build(dict(pad=msg.pad, header=_header(msg), data=msg.data))
 
 
 def decode_udp(payload):
@@ -106,7 +110,7 @@ def decode_udp(payload):
     if len(payload) > MAX_UDP_SDP:
         raise ProtocolError(f"SDP datagram of {len(payload)} bytes exceeds "
                             f"{MAX_UDP_SDP} bytes")
-    c = SdpOverUdp.parse(payload)
+    c = _SdpOverUdpC.parse(payload)
     h = c.header
     return SdpMessage(h.flags, h.tag, h.dest_port_cpu, h.srce_port_cpu, h.dest_x,
                       h.dest_y, h.srce_x, h.srce_y, bytes(c.data), bytes(c.pad))
@@ -123,6 +127,6 @@ def decode_sdp(raw):
         raise ProtocolError(f"SDP message of {len(raw)} bytes is shorter than its header")
     if len(raw) > SDP_HDR + MAX_SDP_DATA:
         raise ProtocolError(f"SDP message of {len(raw)} bytes exceeds {SDP_HDR + MAX_SDP_DATA}")
-    h = SdpHeader.parse(raw)
+    h = _SdpHeaderC.parse(raw)
     return SdpMessage(h.flags, h.tag, h.dest_port_cpu, h.srce_port_cpu, h.dest_x,
                       h.dest_y, h.srce_x, h.srce_y, bytes(raw[SDP_HDR:]))

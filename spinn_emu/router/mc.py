@@ -7,9 +7,8 @@ and dropped (DUMP_MC) if it came from a local core. Counters: LOC_MC / EXT_MC
 count routed packets by source, DUMP_MC the dropped ones.
 
 :func:`mc_route_chips` follows every packet a worker's chips sent in a tick over
-the whole board, as many hops as it takes, in one call; :func:`mc_chip_deliveries`
-and :func:`mc_group_deliveries` put a chip's deliveries in the order its cores
-take them. The table is searched over a compacted copy of its valid entries (in index
+the whole board, as many hops as it takes, in one call; :func:`mc_chip_order`
+puts a chip's deliveries in the order its cores take them. The table is searched over a compacted copy of its valid entries (in index
 order, so "lowest index wins" is kept); entries whose key has a bit set
 outside the mask can never match and are left out.
 """
@@ -18,7 +17,6 @@ from numba import njit
 
 from spinn_emu.router.diagnostics import DUMP_MC, EXT_MC, LOC_MC
 
-LOCAL = -1          # source link of a packet sent by a core on this chip
 
 
 def compact_table(key, mask, route):
@@ -35,40 +33,7 @@ def compact_table(key, mask, route):
 MAX_BOARD_HOPS = 12
 _I_BITS = 23                    # order key: hops << 59 | arrival links << 23 | packet index
 _CORES = 0x3FFFF                # route bits 6..23: cores 0..17
-_FLAG_SHIFT = 24                # record column 3: cores | has_payload << 24
-
-
-@njit(cache=True)
-def mc_group_deliveries(rec, n_cores):
-    """One chip's deliveries of a tick (rows of :func:`mc_route_chips`, from any number of
-    source chips, concatenated) -> ``(keys, payloads, has_payload, start)``: core p's
-    packets are ``[start[p]:start[p + 1]]``, in ``order``."""
-    n = rec.shape[0]
-    order = np.argsort(rec[:, 0].copy())
-    start = np.zeros(n_cores + 1, np.int64)
-    for j in range(n):
-        cores = rec[j, 3] & _CORES
-        for p in range(n_cores):
-            if (cores >> p) & 1:
-                start[p + 1] += 1
-    for p in range(n_cores):
-        start[p + 1] += start[p]
-    pos = start[:n_cores].copy()
-    total = start[n_cores]
-    ok = np.empty(total, np.uint32)
-    op = np.empty(total, np.uint32)
-    of = np.empty(total, np.uint8)
-    for jj in range(n):
-        j = order[jj]
-        cores = rec[j, 3] & _CORES
-        for p in range(n_cores):
-            if (cores >> p) & 1:
-                q = pos[p]
-                pos[p] += 1
-                ok[q] = np.uint32(rec[j, 1])
-                op[q] = np.uint32(rec[j, 2])
-                of[q] = np.uint8((rec[j, 3] >> _FLAG_SHIFT) & 1)
-    return ok, op, of, start
+FLAG_SHIFT = 24                # record column 3: cores | has_payload << 24
 
 
 @njit(cache=True)
@@ -189,7 +154,7 @@ def _route_all(keys, payloads, flags, seg, src_chips, nb, tab_off, tab_key, tab_
             rows[q, 0] = dl[j, 1]
             rows[q, 1] = keys[a0 + i]
             rows[q, 2] = payloads[a0 + i]
-            rows[q, 3] = dl[j, 3] | (np.int64(flags[a0 + i] != 0) << _FLAG_SHIFT)
+            rows[q, 3] = dl[j, 3] | (np.int64(flags[a0 + i] != 0) << FLAG_SHIFT)
         n_rows += nd
     used[0] = n_rows
     used[1] = n_blocks
@@ -260,33 +225,37 @@ def mc_gather_blocks(rows, blocks, sel):
 
 
 @njit(cache=True)
-def mc_chip_deliveries(rows, blocks, chip):
-    """Chip ``chip``'s delivery rows of a tick, from the blocks of every source (the
-    worker's own and those other workers sent), in the order hop-by-hop routing hands
-    them over: its own chip's packets first, then the other source chips' in chip
-    index order (a block's rows are already in routing order)."""
-    n = 0
+def mc_chip_order(rows, blocks, chip, sel, order_keys, ridx):
+    """Chip ``chip``'s deliveries in the order hop-by-hop routing hands them over:
+    its blocks arranged own chip first, then by source chip, their rows sorted
+    (stably) by the routing order key. Fills ``ridx[:n]`` with row indices; returns n.
+    ``sel``, ``order_keys``: scratch of sufficient size."""
     nsel = 0
     for j in range(blocks.shape[0]):
         if blocks[j, 1] == chip:
-            n += blocks[j, 3] - blocks[j, 2]
+            # insertion by (source != chip, source): own chip first
+            key = -1 if blocks[j, 0] == chip else blocks[j, 0]
+            q = nsel
+            while q > 0:
+                o = sel[q - 1]
+                ko = -1 if blocks[o, 0] == chip else blocks[o, 0]
+                if ko <= key:
+                    break
+                sel[q] = o
+                q -= 1
+            sel[q] = j
             nsel += 1
-    keys = np.empty(nsel, np.int64)
-    idx = np.empty(nsel, np.int64)
-    m = 0
-    for j in range(blocks.shape[0]):
-        if blocks[j, 1] == chip:
-            s = blocks[j, 0]
-            keys[m] = -1 if s == chip else s
-            idx[m] = j
-            m += 1
-    order = np.argsort(keys)
-    out = np.empty((n, 4), np.int64)
-    r = 0
+    n = 0
     for i in range(nsel):
-        j = idx[order[i]]
-        for q in range(blocks[j, 2], blocks[j, 3]):
-            for x in range(4):
-                out[r, x] = rows[q, x]
-            r += 1
-    return out
+        j = sel[i]
+        for r in range(blocks[j, 2], blocks[j, 3]):
+            order_keys[n] = rows[r, 0]
+            ridx[n] = r
+            n += 1
+    perm = np.argsort(order_keys[:n], kind="mergesort")
+    for i in range(n):
+        sel_r = ridx[perm[i]]
+        order_keys[i] = sel_r
+    for i in range(n):
+        ridx[i] = order_keys[i]
+    return n

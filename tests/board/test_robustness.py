@@ -64,7 +64,7 @@ from host_tools.transport import ScpConnection, ScpError, send_boot_image
 from spinn_emu.consts import ScpCmd, ScpRc
 from spinn_emu.protocol.boot import decode_boot
 from spinn_emu.protocol.errors import ProtocolError
-from tests.conftest import Board, new_host
+from tests.conftest import FAULT_WORKERS, Board, new_host
 
 pytestmark = [pytest.mark.board, pytest.mark.slow]
 
@@ -84,12 +84,12 @@ HOST_IP = "127.0.0.1"
 P2P_CODES = {ScpRc.RC_P2P_NOREPLY, ScpRc.RC_P2P_REJECT, ScpRc.RC_P2P_BUSY, ScpRc.RC_P2P_TIMEOUT}
 
 
-def start_board(booted=True, tries=5):
+def start_board(booted=True, tries=5, workers=None):
     """A Board on a fresh loopback address; another test run on this machine may
     hold an address already (EADDRINUSE), so move on to the next one."""
     for i in range(tries):
         try:
-            return Board(new_host(), booted=booted)
+            return Board(new_host(), booted=booted, **({"workers": workers} if workers else {}))
         except RuntimeError as e:
             if "Address already in use" not in str(e) or i == tries - 1:
                 raise
@@ -567,7 +567,7 @@ def test_fuzz_unbooted_boot_port():
 
 
 def test_killed_chip():
-    b = start_board(booted=True)
+    b = start_board(booted=True, workers=FAULT_WORKERS)
     try:
         procs = wait_for_chips(b)
         pid, start = procs[(1, 1)]
