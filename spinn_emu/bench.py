@@ -178,32 +178,38 @@ def bench_emulator(workers, repeats, seconds, phases=False):
 
 # --- real time ----------------------------------------------------------------------------
 
+# The stall probe (as cyclictest measures latency): sleep 0.5 ms, again and again, and
+# count each wake-up more than 1 ms late. Unlike a busy loop it leaves the CPU to the
+# board and the client: on 2 cores a spinning probe would take one of them.
 _PROBE = r"""
 import sys, time
 secs, gaps = float(sys.argv[1]), []
 end = time.perf_counter() + secs
-last = time.perf_counter()
-while last < end:
-    now = time.perf_counter()
-    if now - last > 0.001:
-        gaps.append(now - last)
-    last = now
+while True:
+    t = time.perf_counter()
+    if t >= end:
+        break
+    time.sleep(0.0005)
+    late = time.perf_counter() - t - 0.0005
+    if late > 0.001:
+        gaps.append(late)
 print(len(gaps), sum(gaps), max(gaps, default=0.0))
 """
 
 
-def bench_real_time(seconds, rate_events):
+def bench_real_time(seconds, rate_events, phases=False):
     """The reservoir paced in real time for ``seconds`` with live input (raw EIEIO from a
     plain socket to a reverse IP tag of the injector) and live output (the gatherer's
-    EIEIO through a stripping IP tag), beside an independent busy-loop probe process
-    counting the machine's own stalls (> 1 ms without running)."""
+    EIEIO through a stripping IP tag), beside an independent probe process counting
+    the machine's own stalls (a 0.5 ms sleep that wakes more than 1 ms late)."""
     import socket
     import struct
     from spinn_emu.consts import ScpCmd
     from spinn_emu.protocol.eieio import decode_eieio
     ticks = int(seconds * 1000)
     rx_port = 23456
-    with private_emulator(progress=say) as host:
+    lines = []
+    with private_emulator(progress=say, on_line=lines.append if phases else None) as host:
         send_boot_image(host, spinn3_boot_image())
         with ScpConnection(host) as conn:
             while True:
@@ -246,13 +252,24 @@ def bench_real_time(seconds, rate_events):
                 except BlockingIOError:
                     time.sleep(0.0002)
                     continue
-                msg = decode_eieio(raw)
-                received += len(msg.keys)
-                last_tick.setdefault(msg.payload_prefix, time.monotonic())
+                # the gatherer's 0x38nn packets: count, 0x38, u32 timestamp, keys (a
+                # light client: decode_eieio checks every field, at 125 k events/s
+                # it would compete with the board for the CPU)
+                if len(raw) >= 6 and raw[1] == 0x38:
+                    received += raw[0]
+                    last_tick.setdefault(struct.unpack_from("<I", raw, 2)[0], time.monotonic())
+                else:
+                    msg = decode_eieio(raw)
+                    received += len(msg.keys)
+                    last_tick.setdefault(msg.payload_prefix, time.monotonic())
             ctl.wait_for_state(conn, 60, CpuState.CPU_STATE_PAUSE, n - 2, timeout=120)
             prov = sn.provenance(conn, m, "exc") + sn.provenance(conn, m, "inh")
             ctl.stop_application(conn, 60)
             n_gaps, gap_s, gap_max = probe.communicate(timeout=30)[0].split()
+            time.sleep(0.3)
+            for ln in lines:
+                if "ticks in" in ln:
+                    say(f"  {ln.removeprefix('spinn_emu: ')}")
     overruns = max(q["timer_tic_has_overrun"] for q in prov)
     ran = max(q["ticks_run"] for q in prov)
     # lateness of each tick's end as a live-output client sees it: arrival of its first
@@ -393,7 +410,7 @@ def main(argv=None):
                                     args.seconds, warm_up=True))
         rows.append(bench_reference(py, ["brian2", "--target", "cpp_standalone"], args.repeats,
                                     args.seconds))
-    rt = bench_real_time(args.real_time, 1000) if args.real_time else None
+    rt = bench_real_time(args.real_time, 1000, args.phases) if args.real_time else None
     report(rows, args, args.out, rt)
     say(f"wrote {args.out}")
     print(json.dumps({"machine": _machine(), "seconds": args.seconds, "results": [

@@ -8,16 +8,44 @@ raw EIEIO (protocols §5.6). sPyNNaker's default is header 0x38nn: KEY_32,
 payload prefix = the timestamp T, then the keys.
 """
 import numpy as np
+from numba import njit
 
 from spinn_emu.consts import PORT_ETH
 from spinn_emu.core.tick_kernel import TickKernel
-from spinn_emu.protocol.eieio import (EieioData, EieioType, encode_eieio_data,
+from spinn_emu.protocol.eieio import (LPG_MAX_KEYS, EieioData, EieioType, encode_eieio_data,
                                       encode_key32_timestamp_packets, max_events)
 from spinn_emu.protocol.live_io import (GATHERER_CONFIG_REGION, GATHERER_PROVENANCE_REGION,
                                         GATHERER_SYSTEM_REGION, parse_gatherer_config)
 from spinn_emu.protocol.sdp import SdpMessage
 
 LPG_SDP_PORT = 3
+
+
+@njit(cache=True)
+def _pack_default(keys, key_mask, key_shift, timestamp, max_keys, out, ends):
+    """sPyNNaker's default packets (0x38nn: count, 0x38, u32 timestamp, u32 keys, at
+    most ``max_keys`` each, the same bytes as
+    :func:`spinn_emu.protocol.eieio.encode_key32_timestamp_packets`) of
+    ``(keys & key_mask) >> key_shift``, written one after another into ``out``;
+    packet i ends at ``ends[i]``. Returns the number of packets."""
+    n = keys.shape[0]
+    o = 0
+    m = 0
+    for a in range(0, n, max_keys):
+        b = min(n, a + max_keys)
+        out[o] = b - a
+        out[o + 1] = 0x38
+        for i in range(4):
+            out[o + 2 + i] = (timestamp >> (8 * i)) & 0xFF
+        o += 6
+        for j in range(a, b):
+            k = (np.int64(keys[j]) & key_mask) >> key_shift
+            for i in range(4):
+                out[o + i] = (k >> (8 * i)) & 0xFF
+            o += 4
+        ends[m] = o
+        m += 1
+    return m
 
 
 class LivePacketGatherer(TickKernel):
@@ -32,14 +60,20 @@ class LivePacketGatherer(TickKernel):
         c = self.cfg
         self.default = (c.packet_type == EieioType.KEY_32_BIT and c.payload_timestamp
                         and c.payload_apply_prefix and not c.apply_prefix)
+        _pack_default(np.zeros(1, np.uint32), 0xFFFFFFFF, 0, 0, LPG_MAX_KEYS,  # load it now
+                      np.zeros(10, np.uint8), np.zeros(1, np.int64))
         self.core.log(f"gatherer: EIEIO type {c.packet_type}, tag {c.sdp_tag}\n")
 
     def receive(self, t, keys, payloads, has_payload):
         self.keys.append(keys)
-        self.pls.append(np.where(has_payload != 0, payloads, 0).astype(np.uint32))
+        if not self.default:                    # the default packets carry no payloads
+            self.pls.append(np.where(has_payload != 0, payloads, 0).astype(np.uint32))
 
     def end_tick(self, t):
         if not self.keys:
+            return
+        if self.default:
+            self._end_tick_default(t)
             return
         keys = np.concatenate(self.keys)
         pls = np.concatenate(self.pls)
@@ -59,6 +93,32 @@ class LivePacketGatherer(TickKernel):
             chip.route_sdp(SdpMessage(0x07, c.sdp_tag, PORT_ETH, (LPG_SDP_PORT << 5) | self.core.p,
                                       dest >> 8, dest & 0xFF, chip.x, chip.y, data))
             self.n_packets += 1
+
+    def _end_tick_default(self, t):
+        """end_tick for sPyNNaker's default packets, packed in one compiled call."""
+        keys = self.keys[0] if len(self.keys) == 1 else np.concatenate(self.keys)
+        self.keys = []
+        c = self.cfg
+        n = len(keys)
+        self.n_events += n
+        n_pk = -(-n // LPG_MAX_KEYS)
+        out = np.empty(6 * n_pk + 4 * n, np.uint8)
+        ends = np.empty(n_pk, np.int64)
+        mask = c.received_key_mask or 0xFFFFFFFF
+        _pack_default(keys, mask, c.key_right_shift, t & 0xFFFFFFFF, LPG_MAX_KEYS, out, ends)
+        if c.packets_per_tick and n_pk > c.packets_per_tick:
+            self.dropped += n_pk - c.packets_per_tick
+            n_pk = c.packets_per_tick
+        raw = out.tobytes()
+        chip = self.core.chip
+        dest = c.sdp_dest
+        src = (LPG_SDP_PORT << 5) | self.core.p
+        a = 0
+        for e in ends[:n_pk].tolist():
+            chip.route_sdp(SdpMessage(0x07, c.sdp_tag, PORT_ETH, src, dest >> 8, dest & 0xFF,
+                                      chip.x, chip.y, raw[a:e]))
+            a = e
+        self.n_packets += n_pk
 
     def _pack(self, t, keys, pls):
         c = self.cfg
