@@ -360,7 +360,8 @@ def report(rows, args, path, rt=None):
                   f"injector fed raw EIEIO from a plain UDP socket (one packet every 10 ms, "
                   f"{rt['events_in']} events in all) and every reservoir spike sent live to a "
                   f"listening socket ({rt['spikes_out']} received), paced at 1 ms per tick, "
-                  f"the default workers; beside it an independent busy-loop probe process.", "",
+                  f"the default workers; beside it an independent probe process (a 0.5 ms "
+                  f"sleep, again and again; a wake-up more than 1 ms late is a stall).", "",
                   "| ticks run | overrun ticks (sPyNNaker's count, worst core) | tick lateness "
                   "seen by the output client p50 / p99 / max (ms) | probe: stalls > 1 ms, "
                   "total, longest (ms) |", "|---|---|---|---|",

@@ -6,27 +6,39 @@ Each core sees its own time, counted from 0 at its application's first tick
 board's. Per tick T (chip-and-kernels §3.4, §6):
 
 1. each running tick kernel's timer callback, chip by chip (index order), core
-   by core; the packets each chip's cores send are collected in sending order;
-2. each local chip's packets are routed over the *whole board*: every worker
-   holds every chip's MC table (below), so it follows each packet hop by hop
-   with the rule each router applies (:func:`spinn_emu.router.mc.mc_route_chips`:
-   the table of the chip the packet is on, default routing of unmatched link
-   arrivals, dropping of unmatched local packets), over any number of routers
-   and any topology (a packet still travelling after ``MAX_BOARD_HOPS`` hops,
-   i.e. in a routing loop, is lost). The counters of each router count the
-   hops through it (LOC_MC, EXT_MC, DUMP_MC), wherever the router is hosted;
-3. one exchange: the worker sends each other live worker one message holding,
-   per (source chip, destination chip), the deliveries to that chip's cores,
-   and the EXT_MC hops its packets made through that worker's routers; and
-   waits for one message from each. A worker alone (``--workers 1``) sends
-   nothing;
-4. each local core that packets reached processes them (``receive``), then
-   every running core ends the tick (``end_tick``). A chip's deliveries are
-   taken in the order hop-by-hop routing hands them over: its own chip's
-   packets first, then the other source chips' in chip index order, each
-   sorted by hops, then by the arrival links of the path, then by sending
-   order. That order does not depend on which worker hosts which chip, so
-   spikes are the same for every ``--workers``.
+   by core; the packets each chip's cores send are collected in sending order.
+   The neuron and Poisson cores are one compiled batch
+   (:mod:`spinn_emu.core.batch`: one call for all of them); the others (live
+   injector, gatherer) are called in Python;
+2. each local chip's packets are routed over the *whole board* in one compiled
+   call: every worker holds every chip's MC table (below), so it follows each
+   packet hop by hop with the rule each router applies
+   (:func:`spinn_emu.router.mc.mc_route_chips`: the table of the chip the
+   packet is on, default routing of unmatched link arrivals, dropping of
+   unmatched local packets), over any number of routers and any topology (a
+   packet still travelling after ``MAX_BOARD_HOPS`` hops, i.e. in a routing
+   loop, is lost). The counters of each router count the hops through it
+   (LOC_MC, EXT_MC, DUMP_MC), wherever the router is hosted;
+3. one exchange: the worker sends each other live worker one message holding
+   the blocks of deliveries (source chip, destination chip, rows) to that
+   worker's chips, and the EXT_MC hops its packets made through that worker's
+   routers; and waits for one message from each. A worker alone
+   (``--workers 1``) sends nothing;
+4. each local core that packets reached processes them (the batch's in one
+   compiled call, the others' ``receive``), then every running core ends the
+   tick (``end_tick``; the batch records as it goes). A chip's deliveries are
+   taken in the order hop-by-hop routing hands them over
+   (:func:`spinn_emu.router.mc.mc_chip_order`): its own chip's packets first,
+   then the others' sorted (stably) by hops, then by the arrival links of the
+   path, then by sending order, ties by source chip index. That order does not
+   depend on which worker hosts which chip, so spikes are the same for every
+   ``--workers``.
+
+A worker alone on the board whose running cores are all in the batch runs its
+fast-paced ticks ``ALONE_TICKS`` at a time in one compiled call
+(:func:`spinn_emu.core.batch.batch_run`: the same four steps, no Python between
+ticks); in fast pacing, ticks that can complete at once run back to back for
+up to ``FAST_BURST_S`` before the worker's loop serves its sockets again.
 
 The message header (:data:`_HDR`) carries the sender's "a core of mine runs
 tick T + 1" flag: the session ends after the first tick in which no worker has
@@ -57,10 +69,10 @@ are bit-identical.
 import gc
 import logging
 import os
-from dataclasses import dataclass
 import struct
 import time
 from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -269,6 +281,10 @@ class TickEngine:
     def _leave_session(self):
         self.in_session = False
         self.need_hello = True
+        # let the finished run's batch (its arenas, the kernels it holds) go now, not
+        # when the next run's first tick replaces it: the next load would hold both
+        self._plan = None
+        self._rc, self._rc_seen = [], -1
         if self._frozen:
             gc.unfreeze()
             self._frozen = False
@@ -354,6 +370,8 @@ class TickEngine:
             return False
         if self.session_start is None:
             self.session_start = (time.monotonic(), self.ticks_run)
+        if _CAPTURE:
+            self._capture(plan)
         off, tk, tm, tr = self._board_table()
         tc = _clock()
         try:
@@ -481,6 +499,8 @@ class TickEngine:
         self.in_tick = True
         plan = self.plan = self._tick_plan()
         t = self.tick
+        if _CAPTURE and plan.batch.cores:
+            self._capture(plan)
         py_sent = {}
         for c, k in plan.py:
             sink = PacketSink()
@@ -671,30 +691,21 @@ class TickEngine:
         self.board_active = active
         self._finish_tick(rows, blocks, t_fin)
 
-    def _capture(self, plan, t, rows, blocks):
-        """Developer aid (``SPINN_EMU_CAPTURE=DIR``): the batch as it is before the
-        session's first receive, and every tick's deliveries, for replaying the
-        compiled calls alone (docs/performance.md)."""
-        batch = plan.batch
-        cap = getattr(self, "_cap", None)
-        if cap is None or cap["batch"] is not batch:
-            import pickle
-            self._cap = cap = {"batch": batch, "t0": t, "rows": [], "blocks": []}
-            path = os.path.join(_CAPTURE, f"worker_{self.w.me}_batch.pkl")
-            with open(path, "wb") as f:
-                pickle.dump({"t0": t, "cfg": batch.cfg, "dirs": batch.dirs,
-                             "arenas": [a.copy() for a in batch.arenas],
-                             "n_out": batch.out_keys.size, "table": self._board_table(),
-                             "nb": self._board_links(), "local": self._local_arr,
-                             "bounds": plan.bounds}, f)
-        cap["rows"].append(rows.copy())
-        cap["blocks"].append(blocks.copy())
-        if len(cap["rows"]) % 500 == 0:
-            np.savez(os.path.join(_CAPTURE, f"worker_{self.w.me}_rows.npz"),
-                     rows=np.concatenate(cap["rows"]),
-                     n=np.array([len(r) for r in cap["rows"]]),
-                     blocks=np.concatenate(cap["blocks"]),
-                     n_blocks=np.array([len(b) for b in cap["blocks"]]))
+    def _capture(self, plan):
+        """Developer aid (``SPINN_EMU_CAPTURE=DIR``): the batch as it is at the first
+        tick of each session (state, tables, links), for replaying its compiled calls
+        alone (``python -m spinn_emu.replay DIR``, docs/performance.md)."""
+        if getattr(self, "_captured", None) is plan.batch:
+            return
+        import pickle
+        self._captured = plan.batch
+        b = plan.batch
+        path = os.path.join(_CAPTURE, f"worker_{self.w.me}_tick_{self.tick}.pkl")
+        with open(path, "wb") as f:
+            pickle.dump({"tick": self.tick, "cfg": b.cfg, "dirs": b.dirs,
+                         "arenas": [a.copy() for a in b.arenas], "n_out": b.out_keys.size,
+                         "table": self._board_table(), "nb": self._board_links(),
+                         "local": self._local_arr, "bounds": plan.bounds_arr}, f)
 
     def _finish_tick(self, rows, blocks, t_fin):
         t = self.tick
@@ -711,8 +722,6 @@ class TickEngine:
         else:
             live, cores = plan.py, plan.cores
         tc = _clock()
-        if _CAPTURE:
-            self._capture(plan, t, rows, blocks)
         try:
             keys, pls, flags, starts = batch.receive(t, rows, blocks, self._local_arr)
         except Exception as e:

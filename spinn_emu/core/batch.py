@@ -16,10 +16,12 @@ the number of cores (a numba list of arrays costs ~3 us per call to unbox).
   packets appended to one buffer (core ``j``'s are ``start[j]:start[j + 1]``);
 * :func:`batch_receive` -- every local chip's deliveries of the tick (the rows
   :func:`spinn_emu.router.mc.mc_route_chips` made, here and on the other
-  workers) in routing order (:func:`~spinn_emu.router.mc.mc_chip_order`), grouped
-  per core and processed by the batch's cores (spike processing / rate changes); the grouped packets are
-  returned for the cores outside the batch (injector, gatherer), which the
-  engine serves in Python.
+  workers) in routing order (:func:`~spinn_emu.router.mc.mc_chip_order`),
+  grouped per core and processed by the batch's cores (spike processing / rate
+  changes); the grouped packets are returned for the cores outside the batch
+  (injector, gatherer), which the engine serves in Python;
+* :func:`batch_run` -- whole ticks (the three steps) of a worker alone on the
+  board whose cores are all in the batch, several per call.
 
 Recording goes straight into the cores' pinned SDRAM channels, so nothing of a
 batch core is left for Python at the end of a tick. Kernels with Python per-tick

@@ -8,9 +8,10 @@ count routed packets by source, DUMP_MC the dropped ones.
 
 :func:`mc_route_chips` follows every packet a worker's chips sent in a tick over
 the whole board, as many hops as it takes, in one call; :func:`mc_chip_order`
-puts a chip's deliveries in the order its cores take them. The table is searched over a compacted copy of its valid entries (in index
-order, so "lowest index wins" is kept); entries whose key has a bit set
-outside the mask can never match and are left out.
+puts a chip's deliveries in the order its cores take them. The table is
+searched over a compacted copy of its valid entries (in index order, so
+"lowest index wins" is kept); entries whose key has a bit set outside the mask
+can never match and are left out.
 """
 import numpy as np
 from numba import njit

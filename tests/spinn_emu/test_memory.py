@@ -380,3 +380,33 @@ def test_holds_only_inside_one_allocated_block(heap):
     heap.free(a)
     assert not heap.holds(a, 4)
     assert not heap.holds(0xE5007880, 4)
+
+
+def test_pinned_sdram_is_what_every_access_sees_and_goes_back_on_unpin():
+    """Memory.pin: a range held as one array (a compiled kernel writes it directly);
+    reads, writes and fills through the address map see it, pages wholly under it are
+    not kept twice, another pin over it is refused, unpin puts the bytes back."""
+    mem = Memory()
+    base = 0x61000000
+    mem.write(base + 0xFF0, b"before")                      # a page only partly pinned
+    mem.fill(base + 0x2000, 0x11223344, 0x1000)            # a FILL page wholly under it
+    arr = mem.pin(base + 0xFF8, 0x3000)
+    assert bytes(arr[:0]) == b"" and mem.read(base + 0xFF0, 6) == b"before"
+    assert arr[0x2000 - 0xFF8:0x2000 - 0xFF8 + 4].tobytes() == bytes.fromhex("44332211")
+    assert 2 not in mem._pages                               # held by the pin now
+    arr[8:12] = np.frombuffer(b"abcd", np.uint8)            # the kernel writes
+    assert mem.read(base + 0x1000, 4) == b"abcd"
+    assert mem.read(0x71001000, 4) == b"abcd"                # through the alias too
+    mem.write(base + 0x1004, b"host")                        # the host writes
+    assert arr[12:16].tobytes() == b"host"
+    with pytest.raises(MemoryFault):
+        mem.pin(base + 0x1000, 16)                           # overlapping
+    other = np.zeros(0x3000, np.uint8)
+    other[:] = arr
+    mem.repin(base + 0xFF8, other)                           # moved into another array
+    other[16:20] = np.frombuffer(b"move", np.uint8)
+    assert mem.read(base + 0x1008, 4) == b"move"
+    mem.unpin(base + 0xFF8)
+    assert mem.read(base + 0xFF0, 28) == b"before" + bytes(10) + b"abcdhostmove"
+    assert mem.read(base + 0x2000, 4) == bytes.fromhex("44332211")
+    assert mem.pin(base + 0x1000, 16) is not None            # free to pin again

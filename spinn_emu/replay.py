@@ -1,0 +1,99 @@
+"""Replay a captured batch: the compiled part of the tick engine alone, timed.
+
+A worker started with ``SPINN_EMU_CAPTURE=DIR`` writes, at the first tick of each
+session, its batch of compiled cores (their state in the arenas, the board's MC
+tables and links) to ``DIR/worker_W_tick_T.pkl``. This runs that batch for
+``--ticks`` ticks the way the engine does (batch_tick, mc_route_chips of the
+worker's chips, batch_receive; packets to other workers' chips are routed but not
+delivered) and prints the median time of each call, then of ``batch_run`` doing
+the same ticks in one call. No board, no sockets: what the numbers show is the
+compiled work, without the engine's Python or the process exchange
+(docs/performance.md).
+
+    python -m spinn_emu.replay DIR [--ticks N] [--repeats R]
+"""
+import argparse
+import glob
+import os
+import pickle
+import statistics
+import sys
+import time
+
+import numpy as np
+
+from spinn_emu.cliutil import OneLineParser
+from spinn_emu.core import batch as B
+from spinn_emu.router.mc import MAX_BOARD_HOPS, mc_route_chips
+
+
+def replay(cap, ticks):
+    """One pass over ``ticks`` ticks -> per-tick seconds of (tick, route, receive)."""
+    cfg, dirs = cap["cfg"], cap["dirs"]
+    arenas = [a.copy() for a in cap["arenas"]]
+    off, tk, tm, tr = cap["table"]
+    nb, local, bounds = cap["nb"], cap["local"], cap["bounds"]
+    n_out = cap["n_out"]
+    ok, op, of = np.zeros(n_out, np.uint32), np.zeros(n_out, np.uint32), np.zeros(n_out, np.uint8)
+    start = np.zeros(len(cfg) + 1, np.int64)
+    alive = np.ones(len(cfg), np.uint8)
+    times = []
+    t0 = cap["tick"]
+    for i in range(ticks):
+        a = time.perf_counter()
+        B.batch_tick(t0 + i, cfg, dirs, *arenas, ok, op, of, start)
+        b = time.perf_counter()
+        n = int(start[-1])
+        rows, blocks, _ = mc_route_chips(ok[:n], op[:n], of[:n], start[bounds], local, nb, off,
+                                         tk, tm, tr, MAX_BOARD_HOPS)
+        c = time.perf_counter()
+        B.batch_receive(t0 + i, cfg, dirs, alive, rows, blocks, local, 18, *arenas)
+        times.append((b - a, c - b, time.perf_counter() - c))
+    return times
+
+
+def replay_run(cap, ticks, per_call=8):
+    cfg, dirs = cap["cfg"], cap["dirs"]
+    arenas = [a.copy() for a in cap["arenas"]]
+    off, tk, tm, tr = cap["table"]
+    n_out = cap["n_out"]
+    ok, op, of = np.zeros(n_out, np.uint32), np.zeros(n_out, np.uint32), np.zeros(n_out, np.uint8)
+    start = np.zeros(len(cfg) + 1, np.int64)
+    counters = np.zeros((len(cap["local"]), 32), np.uint32)[:, 8:24]
+    a = time.perf_counter()
+    for t in range(cap["tick"], cap["tick"] + ticks, per_call):
+        B.batch_run(t, per_call, cfg, dirs, np.ones(len(cfg), np.uint8), cap["bounds"],
+                    cap["local"], 18, cap["nb"], off, tk, tm, tr, MAX_BOARD_HOPS, counters,
+                    ok, op, of, start, *arenas)
+    return (time.perf_counter() - a) / ticks
+
+
+def main(argv=None):
+    ap = OneLineParser(prog="python -m spinn_emu.replay", description=__doc__,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("dir", help="the SPINN_EMU_CAPTURE directory")
+    ap.add_argument("--ticks", type=int, default=2000)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args(argv)
+    files = sorted(glob.glob(os.path.join(args.dir, "worker_*_tick_*.pkl")))
+    if not files:
+        print(f"replay: no captured batch (worker_*_tick_*.pkl) in {args.dir}", file=sys.stderr)
+        return 2
+    for f in files:
+        with open(f, "rb") as fh:
+            cap = pickle.load(fh)
+        replay(cap, 20)                                  # load the compiled code
+        med = []
+        for _ in range(args.repeats):
+            ts = replay(cap, args.ticks)
+            med.append([statistics.median(x[k] for x in ts) for k in range(3)])
+        tick, route, rx = (1e6 * statistics.median(m[k] for m in med) for k in range(3))
+        run = 1e6 * statistics.median(replay_run(cap, args.ticks) for _ in range(args.repeats))
+        print(f"{os.path.basename(f)}: {len(cap['cfg'])} cores on {len(cap['local'])} chips; "
+              f"per tick (median): batch_tick {tick:.1f} us, route {route:.1f} us, "
+              f"batch_receive {rx:.1f} us; batch_run {run:.1f} us per tick")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
