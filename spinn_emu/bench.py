@@ -287,6 +287,90 @@ def bench_real_time(seconds, rate_events, phases=False):
                 probe_stalled_ms=1000 * float(gap_s), probe_max_stall_ms=1000 * float(gap_max))
 
 
+def bench_live_io(rates, seconds, n_ids=4000, per_packet=100):
+    """Live I/O throughput and latency: a live injector (``n_ids`` keys) whose packets
+    all go to the live packet gatherer, paced in real time. For each rate in
+    ``rates`` (events/s), ``seconds`` of raw EIEIO (16-bit keys, ``per_packet`` per
+    datagram) from a plain socket to the injector's reverse IP tag, the gatherer's
+    output read back through a stripping IP tag. Events in = events out is zero loss;
+    latency = arrival of a key less the last time it was sent (keys come round again
+    only every ``n_ids / rate`` s, longer than any latency measured here)."""
+    import socket
+    import struct
+
+    import numpy as np
+
+    from host_tools.simple_net import Population
+    from spinn_emu.consts import ScpCmd
+    rx_port = 23457
+    total = sum(1 for _ in rates) * (seconds + 1.0) + 1.0
+    out_rows = []
+    with private_emulator(progress=say) as host:
+        send_boot_image(host, spinn3_boot_image())
+        with ScpConnection(host) as conn:
+            while True:
+                try:
+                    if version(conn)[0] != 255:
+                        break
+                except ScpError:
+                    pass
+            pops = {"inj": Population("inj", "injector", n_ids, live_out=True, record=())}
+            m = sn.map_network(pops, [], discover_machine(conn), seed=3,
+                               pacing=L.PACING_REAL_TIME, run_ticks=int(1000 * total))
+            out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            out.bind(("127.0.0.1", 0))
+            out.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
+            out.setblocking(False)
+            ctl.iptag_set(conn, m.live_tag, "127.0.0.1", out.getsockname()[1], strip=True)
+            sn.load(conn, m, 61)
+            (x, y), p = next((s.chip, s.core) for s in m.slices if s.pop.model == "injector")
+            conn.call(0, 0, 0, ScpCmd.CMD_IPTAG, (1 << 29) | (1 << 28) | (1 << 16) | (1 << 13)
+                      | (p << 8) | 3, (x << 24) | (y << 16) | rx_port, 0, n_args=1)
+            sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            sn.start(conn, 61)
+            time.sleep(0.5)
+            base = next(s.key for s in m.slices if s.pop.model == "injector")
+            for rate in rates:
+                last_sent = np.zeros(n_ids)
+                lat = []
+                sent = received = 0
+                period = per_packet / rate
+                t0 = time.monotonic()
+                nxt = t0
+                i = 0
+                while True:
+                    now = time.monotonic()
+                    if now - t0 < seconds and now >= nxt:
+                        ids = [(i + k) % n_ids for k in range(per_packet)]
+                        i += per_packet
+                        sender.sendto(struct.pack(f"<BB{per_packet}H", per_packet, 0, *ids),
+                                      (host, rx_port))
+                        last_sent[ids] = now
+                        sent += per_packet
+                        nxt += period
+                        continue
+                    if now - t0 > seconds + 0.5:
+                        break
+                    try:
+                        raw = out.recv(4096)
+                    except BlockingIOError:
+                        time.sleep(0.0001)
+                        continue
+                    t = time.monotonic()
+                    keys = np.frombuffer(raw, "<u4", raw[0], 6) - base
+                    received += len(keys)
+                    lat.append(t - last_sent[keys & 0xFFF])
+                lat = np.sort(np.concatenate(lat)) if lat else np.zeros(1)
+                row = dict(rate=rate, events_in=sent, events_out=received,
+                           lost=sent - received, p50_ms=1000 * float(np.median(lat)),
+                           p99_ms=1000 * float(lat[int(0.99 * (len(lat) - 1))]))
+                say(f"live I/O at {rate} events/s: {sent} in, {received} out, latency p50 "
+                    f"{row['p50_ms']:.2f} ms, p99 {row['p99_ms']:.2f} ms")
+                out_rows.append(row)
+            ctl.stop_application(conn, 61)
+    return out_rows
+
+
 # --- the reference simulators ---------------------------------------------------------------
 
 def bench_reference(python, args, repeats, seconds, warm_up=False):
@@ -323,10 +407,11 @@ def _machine():
     return f"{os.cpu_count()} cores ({model}), Python {platform.python_version()}, {platform.system()}"
 
 
-def report(rows, args, path, rt=None):
+def report(rows, args, path, rt=None, lio=None):
     base = statistics.median(rows[0]["per_bio_s"])
     cmd = (f"make bench (python -m spinn_emu.bench --repeats {args.repeats} --seconds "
-           f"{args.seconds:g} --real-time {args.real_time:g} --ref-python .venv-bench/bin/python)")
+           f"{args.seconds:g} --real-time {args.real_time:g} --live-io {args.live_io} "
+           f"--ref-python .venv-bench/bin/python)")
     lines = [
         "# Benchmarks", "",
         f"Command: `{cmd}`, on {time.strftime('%Y-%m-%d')}; machine: {_machine()}.", "",
@@ -369,11 +454,22 @@ def report(rows, args, path, rt=None):
                   f"{la['p50']:.2f} / {la['p99']:.2f} / {la['max']:.2f} | "
                   f"{rt['probe_stalls']}, {rt['probe_stalled_ms']:.0f}, "
                   f"{rt['probe_max_stall_ms']:.1f} |"]
+    if lio:
+        lines += ["", "## Live I/O throughput and latency", "",
+                  "`--live-io`: a live injector of 4000 keys whose packets all go to the live "
+                  "packet gatherer, paced at 1 ms per tick, the default workers; for each rate "
+                  "5 s of raw EIEIO (100 16-bit keys per datagram) from a plain UDP socket to "
+                  "its reverse IP tag, the output read back through a stripping IP tag. "
+                  "Latency: a key's arrival less the last time it was sent.", "",
+                  "| events/s offered | events in | events out | lost | latency p50 / p99 "
+                  "(ms) |", "|---|---|---|---|---|"]
+        for r in lio:
+            lines.append(f"| {r['rate']} | {r['events_in']} | {r['events_out']} | "
+                         f"{r['lost']} | {r['p50_ms']:.2f} / {r['p99_ms']:.2f} |")
     lines += ["", "The reference simulators compute in floating point and draw their own "
               "Poisson inputs and connections (same rules, same seed for numpy), so their "
               "spikes differ from the board's; the mean rates show the same work is done. "
-              "Not measured yet (issue 7): the Sharp et al. 2012 scale benchmark, live I/O "
-              "throughput and latency.", ""]
+              "Not measured yet (issue 7): the Sharp et al. 2012 scale benchmark.", ""]
     with open(path, "w") as f:
         f.write("\n".join(lines))
 
@@ -389,6 +485,9 @@ def main(argv=None):
                          ".venv-bench); without it only the emulator is measured")
     ap.add_argument("--real-time", type=float, default=60.0, metavar="S",
                     help="seconds of the paced run with live I/O (0: skip it)")
+    ap.add_argument("--live-io", default="10000,50000,100000,200000", metavar="RATES",
+                    help="events/s offered to a live injector routed to the gatherer, "
+                         "5 s each, comma-separated (0: skip it)")
     ap.add_argument("--phases", action="store_true",
                     help="print each worker's CPU per tick by phase (tick, route, finish) "
                          "after each emulator run (the board's SPINN_EMU_DEBUG timing)")
@@ -402,6 +501,10 @@ def main(argv=None):
         ap.error(f"--workers {args.workers!r}: expected numbers or 'default', comma-separated")
     if args.repeats < 1 or args.seconds <= 0:
         ap.error("--repeats must be >= 1 and --seconds > 0")
+    try:
+        rates = [int(r) for r in args.live_io.split(",") if r] if args.live_io != "0" else []
+    except ValueError:
+        ap.error(f"--live-io {args.live_io!r}: expected events/s, comma-separated, or 0")
     rows = [bench_emulator(w, args.repeats, args.seconds, args.phases) for w in configs]
     if args.ref_python:
         py = args.ref_python
@@ -412,10 +515,12 @@ def main(argv=None):
         rows.append(bench_reference(py, ["brian2", "--target", "cpp_standalone"], args.repeats,
                                     args.seconds))
     rt = bench_real_time(args.real_time, 1000, args.phases) if args.real_time else None
-    report(rows, args, args.out, rt)
+    lio = bench_live_io(rates, 5.0) if rates else None
+    report(rows, args, args.out, rt, lio)
     say(f"wrote {args.out}")
     print(json.dumps({"machine": _machine(), "seconds": args.seconds, "results": [
-        {k: v for k, v in r.items() if k != "command"} for r in rows], "real_time": rt}))
+        {k: v for k, v in r.items() if k != "command"} for r in rows], "real_time": rt,
+        "live_io": lio}))
     spikes = {tuple(r["spikes"]) for r in rows if "spikes" in r}
     return 0 if len(spikes) == 1 and all(len(s) == 1 for s in spikes) else 1
 
