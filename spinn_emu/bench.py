@@ -314,7 +314,7 @@ def bench_live_io(rates, seconds, n_ids=4000, per_packet=100):
                         break
                 except ScpError:
                     pass
-            pops = {"inj": Population("inj", "injector", n_ids, live_out=True, record=())}
+            pops = [Population("inj", "injector", n_ids, live_out=True, record=())]
             m = sn.map_network(pops, [], discover_machine(conn), seed=3,
                                pacing=L.PACING_REAL_TIME, run_ticks=int(1000 * total))
             out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
