@@ -140,8 +140,8 @@ class RecordingChannels:
         try:
             self.mem.pin(addr, n, into=self.backing[off:off + n])
         except MemoryFault:
-            raise KernelError(f"{what} at 0x{addr:08x} ({n} bytes) overlaps another "
-                              "recording buffer or header") from None
+            raise KernelError(f"{what} at 0x{addr:08x} ({n} bytes) is not plain SDRAM or "
+                              "overlaps another recording buffer or header") from None
         self._pinned.append((addr, off, n))
 
     def repin(self):

@@ -520,3 +520,14 @@ def test_lif_image_on_a_chip(tmp_path, bad):
             assert all(chip.sdram_heap.block_size(c.data) == c.space for c in hdr)
     finally:
         chip.close()
+
+
+def test_recording_channels_that_overlap_are_refused_and_leave_nothing_pinned():
+    """The compiled tick appends to pinned SDRAM: two channels a host points at the
+    same bytes get RTE with the reason, and the channels pinned before it are let go."""
+    addr = BASE + 0x800000                      # inside the allocated block
+    hdr = np.array([5] + [4096, 0, addr] * 5, "<u4").tobytes()
+    core, lay = load(network([{}] * 2, regions={R.RECORDING: hdr}))
+    with pytest.raises(KernelError, match="recording channel 1 at .* overlaps another"):
+        LifNeuronCore(core).initialise()
+    assert core.chip.mem.pin(addr, 4096) is not None          # nothing left pinned there
