@@ -197,6 +197,19 @@ print(len(gaps), sum(gaps), max(gaps, default=0.0))
 """
 
 
+def _booted(host):
+    """Boot the board at ``host``; an open ScpConnection once VER answers with real
+    coordinates."""
+    send_boot_image(host, spinn3_boot_image())
+    conn = ScpConnection(host)
+    while True:
+        try:
+            if version(conn)[0] != 255:
+                return conn
+        except ScpError:
+            pass
+
+
 def bench_real_time(seconds, rate_events, phases=False):
     """The reservoir paced in real time for ``seconds`` with live input (raw EIEIO from a
     plain socket to a reverse IP tag of the injector) and live output (the gatherer's
@@ -210,14 +223,7 @@ def bench_real_time(seconds, rate_events, phases=False):
     rx_port = 23456
     lines = []
     with private_emulator(progress=say, on_line=lines.append if phases else None) as host:
-        send_boot_image(host, spinn3_boot_image())
-        with ScpConnection(host) as conn:
-            while True:
-                try:
-                    if version(conn)[0] != 255:
-                        break
-                except ScpError:
-                    pass
+        with _booted(host) as conn:
             pops, projs = lsm_network(inputs="injector", live_out=True)
             m = sn.map_network(pops, projs, discover_machine(conn), seed=9,
                                pacing=L.PACING_REAL_TIME, run_ticks=ticks)
@@ -306,14 +312,7 @@ def bench_live_io(rates, seconds, n_ids=4000, per_packet=100):
     total = sum(1 for _ in rates) * (seconds + 1.0) + 1.0
     out_rows = []
     with private_emulator(progress=say) as host:
-        send_boot_image(host, spinn3_boot_image())
-        with ScpConnection(host) as conn:
-            while True:
-                try:
-                    if version(conn)[0] != 255:
-                        break
-                except ScpError:
-                    pass
+        with _booted(host) as conn:
             pops = [Population("inj", "injector", n_ids, live_out=True, record=())]
             m = sn.map_network(pops, [], discover_machine(conn), seed=3,
                                pacing=L.PACING_REAL_TIME, run_ticks=int(1000 * total))
