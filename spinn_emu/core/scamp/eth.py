@@ -255,7 +255,8 @@ class Ethernet:
         except OSError as e:
             log.debug("send to %s:%d failed: %s", ip, port, e)
             return
-        self._capture(self.host, sock.getsockname()[1], ip, port, payload)
+        if self.pcap:                   # (getsockname is a syscall: only when capturing)
+            self._capture(self.host, sock.getsockname()[1], ip, port, payload)
 
     def send_out(self, msg):
         t = msg.tag
