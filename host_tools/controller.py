@@ -7,6 +7,7 @@ import time
 
 from spinn_emu.consts import (ALLOC_TAG_RETRY, SDRAM_SYS, VCPU_BASE, VCPU_SIZE, AllocOp,
                               CpuState, IptagOp, RtrOp, ScpCmd, ScpRc, Signal)
+from spinn_emu.protocol.aplx import build_image
 from spinn_emu.protocol.scp import (alloc_arg1, id_op_mask, iptag_arg1, rtr_arg1, signal_word)
 from spinn_emu.protocol.structs import VCPU_OFF_CPU_STATE, VCPU_OFF_IOBUF, RouterEntry
 from host_tools.transport import ScpError
@@ -51,6 +52,20 @@ def load_application(conn, targets, image, app_id, wait=True):
             mask |= 1 << p
         conn.write(x, y, SDRAM_SYS, image)
         conn.call(x, y, 0, ScpCmd.CMD_AR, id_op_mask(app_id, 1 if wait else 0, mask))
+
+
+def run_to_pause(conn, apps, app_id, timeout=30.0):
+    """Load each kernel of ``apps`` ({kernel name: {(x, y): cores}}) waiting, send START
+    and SYNC0 when they are ready and wait until every core has paused at the end of
+    its run (what a host does for one run of an application)."""
+    n = sum(len(c) for targets in apps.values() for c in targets.values())
+    for name, targets in apps.items():
+        load_application(conn, targets, build_image(name), app_id)
+    wait_for_state(conn, app_id, CpuState.CPU_STATE_WAIT, n)
+    send_signal(conn, Signal.SIG_START, app_id)
+    wait_for_state(conn, app_id, CpuState.CPU_STATE_SYNC0, n)
+    send_signal(conn, Signal.SIG_SYNC0, app_id)
+    wait_for_state(conn, app_id, CpuState.CPU_STATE_PAUSE, n, timeout=timeout)
 
 
 def send_signal(conn, signal, app_id):

@@ -8,9 +8,7 @@ its own and with all on one."""
 import numpy as np
 import pytest
 
-from spinn_emu.consts import CpuState, Signal
 from spinn_emu.protocol import sdram_layout as L
-from spinn_emu.protocol.aplx import build_image
 from host_tools import controller as ctl
 from host_tools.loader import (load_regions, poisson_regions, population_regions, read_channel,
                                read_spikes)
@@ -44,13 +42,7 @@ def run(conn, app_id, src_chip):
     ctl.load_routes(conn, 2, 0, [(SRC_KEY, 0xFFFFFF00, CORE1)], app_id)
     chips = [(0, 0), (1, 0), (2, 0)]
     before = {c: counters(conn, *c) for c in chips}
-    ctl.load_application(conn, {src_chip: [1]}, build_image("poisson"), app_id)
-    ctl.load_application(conn, {(2, 0): [1]}, build_image("lif"), app_id)
-    ctl.wait_for_state(conn, app_id, CpuState.CPU_STATE_WAIT, 2)
-    ctl.send_signal(conn, Signal.SIG_START, app_id)
-    ctl.wait_for_state(conn, app_id, CpuState.CPU_STATE_SYNC0, 2)
-    ctl.send_signal(conn, Signal.SIG_SYNC0, app_id)
-    ctl.wait_for_state(conn, app_id, CpuState.CPU_STATE_PAUSE, 2, timeout=30)
+    ctl.run_to_pause(conn, {"poisson": {src_chip: [1]}, "lif": {(2, 0): [1]}}, app_id)
     spikes = read_spikes(conn, 2, 0, lay, "lif", N)
     _, v = L.parse_matrix_records(read_channel(conn, 2, 0, lay, L.PopulationRegion.RECORDING, 0), N)
     after = {c: counters(conn, *c) for c in chips}

@@ -8,8 +8,6 @@ chips show the hops. Runs are paced fast (the engine's other pacing)."""
 import numpy as np
 import pytest
 
-from spinn_emu.consts import CpuState, Signal
-from spinn_emu.protocol.aplx import build_image
 from spinn_emu.protocol import sdram_layout as L
 from host_tools import controller as ctl
 from host_tools.loader import (load_regions, poisson_regions, population_regions, read_channel,
@@ -42,13 +40,7 @@ def run(conn, app_id, relay):
         ctl.load_routes(conn, 1, 0, [(SRC_KEY, 0xFFFFFF00, 1 << N_LINK)], app_id)
     ctl.load_routes(conn, 1, 1, [(SRC_KEY, 0xFFFFFF00, CORE1)], app_id)
     before = {c: counters(conn, *c) for c in ((0, 0), (1, 0), (1, 1))}
-    ctl.load_application(conn, {(0, 0): [1]}, build_image("poisson"), app_id)
-    ctl.load_application(conn, {(1, 1): [1]}, build_image("lif"), app_id)
-    ctl.wait_for_state(conn, app_id, CpuState.CPU_STATE_WAIT, 2)
-    ctl.send_signal(conn, Signal.SIG_START, app_id)
-    ctl.wait_for_state(conn, app_id, CpuState.CPU_STATE_SYNC0, 2)
-    ctl.send_signal(conn, Signal.SIG_SYNC0, app_id)
-    ctl.wait_for_state(conn, app_id, CpuState.CPU_STATE_PAUSE, 2, timeout=30)
+    ctl.run_to_pause(conn, {"poisson": {(0, 0): [1]}, "lif": {(1, 1): [1]}}, app_id)
     spikes = read_spikes(conn, 1, 1, lay, "lif", N)
     times, v = L.parse_matrix_records(read_channel(conn, 1, 1, lay, L.PopulationRegion.RECORDING, 0), N)
     after = {c: counters(conn, *c) for c in before}
