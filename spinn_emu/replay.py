@@ -11,6 +11,12 @@ compiled work, without the engine's Python or the process exchange
 (docs/performance.md).
 
     python -m spinn_emu.replay DIR [--ticks N] [--repeats R]
+    python -m spinn_emu.replay --calibrate
+
+``--calibrate`` prints two figures docs/performance.md quotes: this machine's
+speed at the moment (a numba loop of 5,200 ring-buffer adds: compare runs made at
+different times by it) and what numba charges per call for arguments (ten numba
+typed lists of ten arrays against ten arrays).
 """
 import argparse
 import glob
@@ -68,13 +74,63 @@ def replay_run(cap, ticks, per_call=8):
     return (time.perf_counter() - a) / ticks
 
 
+def calibrate(n=2000):
+    """(us for 5,200 saturating ring-buffer adds, us per call with 10 typed lists, us
+    per call with 10 arrays): medians of ``n`` calls."""
+    from numba import njit
+    from numba.typed import List
+
+    @njit
+    def ring_adds(ring, idx, w):
+        for i in range(idx.shape[0]):
+            acc = np.int64(ring[idx[i]]) + w[i]
+            if acc & 0x10000:
+                acc = 0xFFFF
+            ring[idx[i]] = acc
+
+    @njit
+    def ten(a, b, c, d, e, f, g, h, i, j):
+        return 0
+
+    rng = np.random.default_rng(0)
+    ring = np.zeros(8192, np.uint16)
+    idx = rng.integers(0, 8192, 5200)
+    w = rng.integers(0, 100, 5200)
+    lists = []
+    for _ in range(10):
+        lst = List()
+        for _ in range(10):
+            lst.append(np.zeros(5))
+        lists.append(lst)
+    arrays = [np.zeros(5) for _ in range(10)]
+    out = []
+    for fn, args in ((ring_adds, (ring, idx, w)), (ten, lists), (ten, arrays)):
+        fn(*args)
+        ts = []
+        for _ in range(n):
+            a = time.perf_counter()
+            fn(*args)
+            ts.append(time.perf_counter() - a)
+        out.append(1e6 * statistics.median(ts))
+    return tuple(out)
+
+
 def main(argv=None):
     ap = OneLineParser(prog="python -m spinn_emu.replay", description=__doc__,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("dir", help="the SPINN_EMU_CAPTURE directory")
+    ap.add_argument("dir", nargs="?", help="the SPINN_EMU_CAPTURE directory")
+    ap.add_argument("--calibrate", action="store_true",
+                    help="time a fixed numba loop and numba's per-call argument cost")
     ap.add_argument("--ticks", type=int, default=2000)
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args(argv)
+    if args.calibrate:
+        adds, lists, arrays = calibrate()
+        print(f"5,200 ring-buffer adds: {adds:.1f} us; a call taking 10 typed lists of 10 "
+              f"arrays: {lists:.1f} us, taking 10 arrays: {arrays:.2f} us")
+        return 0
+    if not args.dir:
+        ap.error("give the SPINN_EMU_CAPTURE directory, or --calibrate")
     files = sorted(glob.glob(os.path.join(args.dir, "worker_*_tick_*.pkl")))
     if not files:
         print(f"replay: no captured batch (worker_*_tick_*.pkl) in {args.dir}", file=sys.stderr)
