@@ -27,6 +27,7 @@ Results go to docs/benchmarks.md (regenerated, with the machine and the
 exact commands) and as one JSON line on stdout. Not yet measured here (issue 7):
 the Sharp et al. 2012 scale benchmark, live I/O throughput and latency.
 """
+import bisect
 import json
 import os
 import platform
@@ -184,17 +185,46 @@ def bench_emulator(workers, repeats, seconds, phases=False):
 _PROBE = r"""
 import sys, time
 secs, gaps = float(sys.argv[1]), []
-end = time.perf_counter() + secs
+end = time.monotonic() + secs
 while True:
-    t = time.perf_counter()
+    t = time.monotonic()
     if t >= end:
         break
     time.sleep(0.0005)
-    late = time.perf_counter() - t - 0.0005
+    late = time.monotonic() - t - 0.0005
     if late > 0.001:
-        gaps.append(late)
-print(len(gaps), sum(gaps), max(gaps, default=0.0))
+        gaps.append((t, late))
+print(len(gaps), sum(g for _, g in gaps), max((g for _, g in gaps), default=0.0))
+print(" ".join(f"{t:.6f}:{g:.6f}" for t, g in gaps))
 """
+CATCH_UP_TICKS = 50     # issue 7: after a stall the board is back on time within 50 ticks
+
+
+def attribute_overruns(runs, gaps, period=0.001, catch_up=CATCH_UP_TICKS):
+    """Split overrun ticks into those a machine stall explains and the rest.
+
+    ``runs``: [(monotonic s the first overrun tick of a run was seen, ticks)], from the
+    board's debug report; ``gaps``: [(monotonic s, length s)] of the stall probe's late
+    wake-ups. A tick is explained when it overran while a gap was open or within
+    ``catch_up`` ticks after it closed (the ticks the board runs back to back to
+    catch up). Returns (explained, unexplained)."""
+    merged = []                            # disjoint, sorted [start, end]
+    for a, b in sorted((t - period, t + g + catch_up * period) for t, g in gaps):
+        if merged and a <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], b)
+        else:
+            merged.append([a, b])
+    starts = [a for a, _ in merged]
+    explained = unexplained = 0
+    for t0, n in runs:
+        for k in range(n):
+            t = t0 + k * period            # back-to-back catch-up ticks: at most a tick apart
+            i = bisect.bisect_right(starts, t) - 1
+            if i >= 0 and t <= merged[i][1]:
+                explained += 1
+            else:
+                unexplained += 1
+    return explained, unexplained
 
 
 def _booted(host):
@@ -222,7 +252,12 @@ def bench_real_time(seconds, rate_events, phases=False):
     ticks = int(seconds * 1000)
     rx_port = 23456
     lines = []
-    with private_emulator(progress=say, on_line=lines.append if phases else None) as host:
+    # the board's debug report says when its overruns were (matched to the probe's gaps)
+    debug = os.environ.get("SPINN_EMU_DEBUG")
+    os.environ["SPINN_EMU_DEBUG"] = "1"
+    with private_emulator(progress=say, on_line=lines.append) as host:
+        if debug is None:
+            os.environ.pop("SPINN_EMU_DEBUG")
         with _booted(host) as conn:
             pops, projs = lsm_network(inputs="injector", live_out=True)
             m = sn.map_network(pops, projs, discover_machine(conn), seed=9,
@@ -271,12 +306,18 @@ def bench_real_time(seconds, rate_events, phases=False):
             ctl.wait_for_state(conn, 60, CpuState.CPU_STATE_PAUSE, n - 2, timeout=120)
             prov = sn.provenance(conn, m, "exc") + sn.provenance(conn, m, "inh")
             ctl.stop_application(conn, 60)
-            n_gaps, gap_s, gap_max = probe.communicate(timeout=30)[0].split()
+            summary, _, gap_list = probe.communicate(timeout=30)[0].partition("\n")
+            n_gaps, gap_s, gap_max = summary.split()
+            gaps = [tuple(map(float, g.split(":"))) for g in gap_list.split()]
             time.sleep(0.3)
+            runs = []
             for ln in lines:
-                if "ticks in" in ln:
+                if "ticks in" in ln and phases:
                     say(f"  {ln.removeprefix('spinn_emu: ')}")
+                if "overrun runs" in ln:
+                    runs += [tuple(map(float, r.split(":"))) for r in ln.split(")")[-1].split()]
     overruns = max(q["timer_tic_has_overrun"] for q in prov)
+    explained, unexplained = attribute_overruns([(t, int(n)) for t, n in runs], gaps)
     ran = max(q["ticks_run"] for q in prov)
     # lateness of each tick's end as a live-output client sees it: arrival of its first
     # output packet less the earliest consistent schedule (t_start + (T + 1) ms)
@@ -287,7 +328,9 @@ def bench_real_time(seconds, rate_events, phases=False):
     pct = (lambda q: 1000 * late[min(len(late) - 1, int(q * len(late)))]) if late else \
         (lambda q: float("nan"))
     return dict(seconds=seconds, ticks_run=ran, overrun_ticks=overruns,
-                overrun_pct=100.0 * overruns / max(ran, 1), events_in=sent, spikes_out=received,
+                overrun_pct=100.0 * overruns / max(ran, 1),
+                overruns_explained=explained, overruns_unexplained=unexplained,
+                unexplained_pct=100.0 * unexplained / max(ran, 1), events_in=sent, spikes_out=received,
                 lateness_ms={"p50": pct(0.5), "p99": pct(0.99), "max": pct(1.0)},
                 output_ticks_seen=len(ts), probe_stalls=int(n_gaps),
                 probe_stalled_ms=1000 * float(gap_s), probe_max_stall_ms=1000 * float(gap_max))
@@ -446,13 +489,20 @@ def report(rows, args, path, rt=None, lio=None):
                   f"listening socket ({rt['spikes_out']} received), paced at 1 ms per tick, "
                   f"the default workers; beside it an independent probe process (a 0.5 ms "
                   f"sleep, again and again; a wake-up more than 1 ms late is a stall).", "",
-                  "| ticks run | overrun ticks (sPyNNaker's count, worst core) | tick lateness "
-                  "seen by the output client p50 / p99 / max (ms) | probe: stalls > 1 ms, "
-                  "total, longest (ms) |", "|---|---|---|---|",
+                  "| ticks run | overrun ticks (sPyNNaker's count, worst core) | of them not "
+                  "explained by a probe stall | tick lateness seen by the output client p50 / "
+                  "p99 / max (ms) | probe: stalls > 1 ms, total, longest (ms) |",
+                  "|---|---|---|---|---|",
                   f"| {rt['ticks_run']} | {rt['overrun_ticks']} ({rt['overrun_pct']:.2f} %) | "
+                  f"{rt['overruns_unexplained']} ({rt['unexplained_pct']:.2f} %) | "
                   f"{la['p50']:.2f} / {la['p99']:.2f} / {la['max']:.2f} | "
                   f"{rt['probe_stalls']}, {rt['probe_stalled_ms']:.0f}, "
-                  f"{rt['probe_max_stall_ms']:.1f} |"]
+                  f"{rt['probe_max_stall_ms']:.1f} |", "",
+                  f"An overrun is explained by a stall when the tick overran while the probe "
+                  f"was stalled or within {CATCH_UP_TICKS} ticks after (the ticks the board "
+                  f"runs back to back to catch up; the target: caught up within 50 ticks); "
+                  f"the board's debug report gives the times of its overruns "
+                  f"(CLOCK_MONOTONIC, shared with the probe)."]
     if lio:
         lines += ["", "## Live I/O throughput and latency", "",
                   "`--live-io`: a live injector of 4000 keys whose packets all go to the live "

@@ -101,6 +101,10 @@ EARLY_MAX_S = 0.0001            # a paced tick starts at most this much before i
 FAST_BURST_S = 0.001            # fast pacing: back-to-back ticks between loop turns
 ALONE_TICKS = 8                 # ticks per compiled call of a worker alone on the board
 TABLE_POLL_S = 0.002            # look for a changed MC table this often between ticks
+PREPARE_DELAY_S = 0.005         # a load's cores reach SYNC0 together: prepare once after
+_WILL_RUN = (CpuState.CPU_STATE_SYNC0, CpuState.CPU_STATE_SYNC1, CpuState.CPU_STATE_RUN,
+             CpuState.CPU_STATE_PAUSE)
+MAX_OVERRUN_RUNS = 20000        # runs of overrun ticks kept for the debug report
 STALL_TIMEOUT = 2.0             # a worker silent this long is probed: dead, or waited for
 _EMPTY_REC = np.zeros((0, 4), np.int64)
 _NO_PAIRS = np.zeros((0, 2), "<u4")
@@ -167,12 +171,15 @@ class TickEngine:
         self._burst_next = False
         _fine_timer_slack()
         self.overruns = 0
+        self._overrun_runs = []       # [monotonic s of the first, ticks]: for the debug report
         self.ticks_run = 0
         # s of CPU per phase, and of it in the batch's two compiled calls
         self.busy = {"tick": 0.0, "route": 0.0, "finish": 0.0, "compiled": 0.0}
         self.session_start = None
         self._rc, self._rc_seen = [], -1
         self._plan = self.plan = None
+        self._prepared = None          # ([(core, kernel)], CoreBatch) made ahead of a session
+        self._prepare_timer = None
         # the signal floods this worker has seen: a session another worker started
         # with a signal begins here only once the same signal has arrived here too,
         # so every chip's cores are released before the session's first tick
@@ -194,6 +201,12 @@ class TickEngine:
                       "finish %s (compiled %s); %d overruns", self.w.me, n, wall,
                       1e6 * wall / n, per["tick"], per["route"], per["finish"],
                       per["compiled"], self.overruns)
+            if self._overrun_runs:
+                # when the overruns were (CLOCK_MONOTONIC, shared by the machine's
+                # processes): make bench matches them to its stall probe's gaps
+                log.debug("worker %d: overrun runs (monotonic s:ticks) %s", self.w.me,
+                          " ".join(f"{a:.4f}:{n}" for a, n, _ in self._overrun_runs))
+        self._overrun_runs = []
         self.busy = dict.fromkeys(self.busy, 0.0)
 
     def _warm_up(self):
@@ -239,7 +252,13 @@ class TickEngine:
             return self._plan
         in_batch = [c for c in cores if batch_kind(c.kernel)]
         py = [(c, c.kernel) for c in cores if not batch_kind(c.kernel)]
-        batch = CoreBatch(in_batch, self.local, NUM_CPUS)
+        key = [(c, c.kernel) for c in in_batch]
+        if self._prepared is not None and self._prepared[0] == key:
+            batch = self._prepared[1]
+            batch.set_time_bases()
+            self._prepared = None
+        else:
+            batch = CoreBatch(in_batch, self.local, NUM_CPUS)
         # per chip slot: the batch's rows of its cores (they are in chip order)
         slot_of = {c: i for i, c in enumerate(self.local)}
         bounds = np.zeros(len(self.local) + 1, np.int64)
@@ -254,6 +273,33 @@ class TickEngine:
             last_end=(None if any(e is None for e in ends) else max(ends, default=0)),
             seen=self.w.cores_changed)
         return plan
+
+    def prepare_soon(self):
+        """A core is waiting in SYNC0/SYNC1: make the batch of the cores that will
+        run once the signal comes now (in PREPARE_DELAY_S, once for a whole load), so
+        that a real-time run's first tick does not begin tens of ms late."""
+        if self._prepare_timer is None:
+            self._prepare_timer = self.w.call_later(PREPARE_DELAY_S, self._prepare)
+
+    def forget(self, kernel):
+        """``kernel`` is no longer loaded: drop a prepared batch holding it."""
+        if self._prepared is not None and any(k is kernel for _, k in self._prepared[0]):
+            self._prepared = None
+
+    def _prepare(self):
+        self._prepare_timer = None
+        if self.in_session:
+            return
+        key = []
+        for chip in self.chips.values():
+            for p in range(1, NUM_CPUS):
+                c = chip.cores[p]
+                k = c.kernel
+                if (k is not None and batch_kind(k) and getattr(k, "lockstep", False)
+                        and c.state in _WILL_RUN):
+                    key.append((c, k))
+        if key and (self._prepared is None or self._prepared[0] != key):
+            self._prepared = (key, CoreBatch([c for c, _ in key], self.local, NUM_CPUS))
 
     def kick(self, t0, sync=0):
         """A SYNC (or CONT) signal, carried by flood ``sync``: cores may have started
@@ -281,9 +327,13 @@ class TickEngine:
     def _leave_session(self):
         self.in_session = False
         self.need_hello = True
-        # let the finished run's batch (its arenas, the kernels it holds) go now, not
-        # when the next run's first tick replaces it: the next load would hold both
-        self._plan = None
+        # keep the finished run's batch for the next run of the same cores (a
+        # host running a closed loop pauses and resumes them every few ticks); it
+        # goes as soon as one of its kernels is replaced (forget), so that a new
+        # load never holds both
+        plan, self._plan = self._plan, None
+        if plan is not None and plan.batch.cores:
+            self._prepared = (list(zip(plan.batch.cores, plan.batch.kernels)), plan.batch)
         self._rc, self._rc_seen = [], -1
         if self._frozen:
             gc.unfreeze()
@@ -303,7 +353,9 @@ class TickEngine:
     def _schedule(self, cores=None):
         if not self.in_session or self.in_tick or self._timer is not None:
             return
-        period = self._tick_plan().period
+        # (the pacing only: the plan is made when the tick begins, once every local
+        # chip has seen the signal, not for the first chip's cores alone)
+        period = self._pacing(self.running_cores())
         if period is None:
             return                     # driven by the other workers' messages
         if period == 0:
@@ -744,8 +796,15 @@ class TickEngine:
         period = self._period
         if period:
             deadline = self.t0 + (t + 1 - self.tick0) * period
-            if time.monotonic() > deadline:
+            now = time.monotonic()
+            if now > deadline:
                 self.overruns += 1
+                runs = self._overrun_runs
+                if runs and runs[-1][2] == t - 1:
+                    runs[-1][1] += 1
+                    runs[-1][2] = t
+                elif len(runs) < MAX_OVERRUN_RUNS:
+                    runs.append([now, 1, t])
                 for c in cores:
                     c.overruns += 1
         if plan.first_end is not None and t + 1 >= plan.first_end:

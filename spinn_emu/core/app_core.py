@@ -57,11 +57,13 @@ class AppCore:
         """The loaded kernel; the chip's 1 kHz timer serves only free-running ones. A
         kernel replaced or dropped (stop, reload, RTE) releases what it holds."""
         old = getattr(self, "_kernel", None)
-        if old is not None and old is not k and hasattr(old, "release"):
-            try:
-                old.release()
-            except Exception:
-                log.exception("kernel release failed")
+        if old is not None and old is not k:
+            self.chip.engine.forget(old)
+            if hasattr(old, "release"):
+                try:
+                    old.release()
+                except Exception:
+                    log.exception("kernel release failed")
         self._kernel = k
         self.chip.worker.cores_changed += 1
         free = self.chip.free_running
@@ -159,6 +161,7 @@ class AppCore:
         self.time_base = None
         self.next_sync = S.CPU_STATE_SYNC1
         self.state = S.CPU_STATE_SYNC0
+        self.chip.engine.prepare_soon()
 
     @property
     def lockstep(self):

@@ -117,7 +117,7 @@ class CoreBatch:
         for j, (c, k) in enumerate(zip(cores, self.kernels)):
             row = self.cfg[j]
             row[B_KIND] = batch_kind(k)
-            row[B_TIME_BASE] = c.time_base
+            row[B_TIME_BASE] = c.time_base or 0     # None before its first run: see set_time_bases
             row[B_CHIP] = slot[c.chip.index]
             row[B_P] = c.p
             n_out += k.send_buf.size if row[B_KIND] == NEURON else k.n
@@ -143,6 +143,12 @@ class CoreBatch:
         self.out_flags = np.zeros(n_out + 1, np.uint8)
         self.start = np.zeros(len(cores) + 1, np.int64)
         self.alive = np.ones(len(cores), np.uint8)
+
+    def set_time_bases(self):
+        """Take each core's time base (the board tick of its local tick 0, fixed when
+        it first runs: a batch may be made before that)."""
+        for j, c in enumerate(self.cores):
+            self.cfg[j, B_TIME_BASE] = c.time_base or 0
 
     def tick(self, t):
         """Every core's timer callback at board tick ``t``; core ``j``'s packets are
