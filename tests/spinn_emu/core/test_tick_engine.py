@@ -2,7 +2,7 @@
 goes to RTE with the reason in IOBUF, and the other cores tick on."""
 import time
 
-from spinn_emu.consts import CpuState
+from spinn_emu.consts import CpuState, Signal
 from spinn_emu.core.tick_kernel import TickKernel
 
 
@@ -47,3 +47,41 @@ def test_a_kernel_failing_in_its_tick_is_rte_and_the_others_go_on(chip):
     assert good.state == CpuState.CPU_STATE_RUN and good.kernel.ticks[:20] == list(range(20))
     iobuf = chip.mem.read(bad.iobuf + 16, chip.mem.read_word(bad.iobuf + 12)).decode()
     assert "boom failed: tick 3: RuntimeError('boom at 3')" in iobuf
+
+
+def test_a_run_uses_the_batch_made_while_its_cores_waited_in_sync0(chip):
+    """The batch of a load's cores is made in SYNC0, not in the run's first tick (where
+    it made a real-time run start tens of ms late), and kept for their next run."""
+    from spinn_emu.core.aplx import kernel_class
+    from tests.spinn_emu.core.test_batch import _neuron_regions
+    from spinn_emu.protocol import sdram_layout as L
+    core = chip.cores[2]
+    regions = _neuron_regions()
+    base = chip.sdram_heap.alloc(L.layout_regions(0, regions).total_size + 16, 30)
+    lay = L.layout_regions(base, regions)
+    for addr, data in lay.writes:
+        chip.mem.write(addr, data)
+    chip.mem.write_word(core.vcpu + 112, base)
+    core.kernel = kernel_class("lif")(core)
+    core.state = CpuState.CPU_STATE_INIT
+    core._initialise(core.kernel)
+    assert core.state == CpuState.CPU_STATE_SYNC0, chip.mem.read(core.iobuf + 16, 400)
+    eng = chip.engine
+    end = time.monotonic() + 2
+    while eng._prepared is None and time.monotonic() < end:
+        chip.run_due()
+    assert eng._prepared is not None, "no batch was prepared in SYNC0"
+    made = eng._prepared[1]
+    assert made.cores == [core]
+    core.pending_run_ticks = 10
+    core.signal(Signal.SIG_SYNC0)
+    eng.kick(time.monotonic())
+    end = time.monotonic() + 5
+    while core.state != CpuState.CPU_STATE_PAUSE and time.monotonic() < end:
+        chip.run_due()
+        if eng._plan is not None:
+            assert eng._plan.batch is made
+    assert core.state == CpuState.CPU_STATE_PAUSE and core.kernel.ticks_run == 10
+    assert eng._prepared[1] is made             # kept for the next run of the same core
+    core.kernel = None                          # a stop or reload lets it go
+    assert eng._prepared is None
