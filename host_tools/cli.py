@@ -1,25 +1,49 @@
-"""``spinn_host``: host tools for a SpiNN-3 board, over UDP only.
+"""``spinn_host``: the host toolchain for a SpiNNaker board, over UDP only.
 
 Without ``--board HOST`` each command starts a private emulated board and
-stops it afterwards.
+stops it afterwards. Network files: docs/network_files.md; examples/*.toml.
 """
 import sys
+import time
+
+import numpy as np
 
 from spinn_emu.cliutil import OneLineParser
+from spinn_emu.consts import SV_BASE, VCPU_BASE, VCPU_SIZE
+from spinn_emu.protocol.structs import VCPU_OFF_APP_ID, VCPU_OFF_APP_NAME
 
 from host_tools.board import BoardStartError, board
+from host_tools.netfile import NetworkFileError
+from host_tools.network import NetworkError
 from host_tools.transport import ScpConnection, ScpError
+
+APP_ID = 30
+#: the router's 16 diagnostic counters as SARK sets them up (spinnman router_diagnostics)
+COUNTERS = ("local_multicast", "external_multicast", "local_p2p", "external_p2p",
+            "local_nn", "external_nn", "local_fr", "external_fr", "dropped_multicast",
+            "dropped_p2p", "dropped_nn", "dropped_fr", "counter12", "counter13",
+            "counter14", "counter15")
+CPU_STATES = ("DEAD", "PWRDN", "RTE", "WDOG", "INIT", "READY", "C_MAIN", "RUN", "SYNC0",
+              "SYNC1", "PAUSE", "FINISHED", "12", "13", "14", "IDLE")
+
+
+class CliError(Exception):
+    """A failure the user can fix; printed as one line."""
 
 
 def _progress(text):
     print(f"spinn_host: {text}", file=sys.stderr, flush=True)
 
 
-def cmd_info(args):
+def _booted(host):
     from host_tools.boot import boot
+    return boot(host, progress=_progress)
+
+
+def cmd_info(args):
     from host_tools.machine import discover
     with board(args.board, _progress) as host:
-        x, y, name, ver = boot(host, progress=_progress)
+        x, y, name, ver = _booted(host)
         with ScpConnection(host) as conn:
             chips = discover(conn)
         print(f"{name} {ver} on {host}, boot chip ({x},{y}), {len(chips)} chips")
@@ -31,17 +55,221 @@ def cmd_info(args):
     return 0
 
 
+def _map(conn, path, args, run_ticks):
+    from host_tools.machine import discover, discover_machine
+    from host_tools.mapping import map_network
+    from host_tools.netfile import load_network
+    from spinn_emu.protocol import sdram_layout as L
+    net = load_network(path)
+    machine = discover_machine(conn)
+    infos = discover(conn)
+    t0 = time.monotonic()
+    pacing = L.PACING_REAL_TIME if getattr(args, "realtime", False) else L.PACING_FAST
+    m = map_network(net, machine, run_ticks=run_ticks, pacing=pacing, placer=args.placer,
+                    router_entries={c: i.largest_rtr_block for c, i in infos.items()})
+    _progress(f"mapped {sum(p.size for p in net.populations)} neurons, {m.n_synapses} "
+              f"synapses onto {len(m.slices)} cores of {len(machine.chips)} chips in "
+              f"{time.monotonic() - t0:.1f} s")
+    return net, m
+
+
+def cmd_run(args):
+    from host_tools import application as app
+    ticks = args.ms
+    with board(args.board, _progress) as host:
+        _booted(host)
+        with ScpConnection(host) as conn:
+            net, m = _map(conn, args.network, args, ticks)
+            n = app.load(conn, m, APP_ID, _progress)
+            _progress(f"running {ticks} ms ({'real time' if args.realtime else 'fast'})")
+            t0 = time.monotonic()
+            app.run(conn, m, APP_ID, n, ticks)
+            wall = time.monotonic() - t0
+            _progress("extracting recordings")
+            out = {}
+            for p in net.populations:
+                if "spikes" in p.record:
+                    out[f"spikes_{p.label}"] = app.spikes(conn, m, p.label)
+                for var in ("v", "gsyn_exc", "gsyn_inh"):
+                    if var in p.record:
+                        t, ids, vals = app.matrix(conn, m, p.label, var)
+                        out[f"{var}_{p.label}"] = vals
+                        out[f"{var}_{p.label}_ids"] = ids
+                        out[f"{var}_{p.label}_times"] = t
+            prov = app.provenance(conn, m)
+            from host_tools import controller as ctl
+            ctl.stop_application(conn, APP_ID)
+    print(f"ran {ticks} ms of {args.network} in {wall:.2f} s wall")
+    for p in net.populations:
+        sp = out.get(f"spikes_{p.label}")
+        if sp is not None:
+            n_rec = p.recorded("spikes").size
+            rate = len(sp) / max(n_rec, 1) / (ticks / 1000.0)
+            print(f"  {p.label}: {len(sp)} spikes from {n_rec} recorded neurons "
+                  f"({rate:.1f} Hz mean)")
+    for line in app.provenance_warnings(prov):
+        print(f"  {line}")
+    if args.out:
+        np.savez_compressed(args.out, **out)
+        print(f"  recordings written to {args.out}")
+    if args.plot:
+        from host_tools import plotting
+        pops = [(p.label, p.size, [(int(t), int(i)) for i, t in out[f"spikes_{p.label}"]])
+                for p in net.populations if f"spikes_{p.label}" in out]
+        fig = plotting.raster(pops, ticks, title=f"{args.network}: {ticks} ms")
+        plotting.save(fig, args.plot)
+        print(f"  raster written to {args.plot}")
+    return 0
+
+
+def cmd_load(args):
+    from host_tools import application as app
+    from host_tools import controller as ctl
+    with board(args.board, _progress) as host:
+        _booted(host)
+        with ScpConnection(host) as conn:
+            net, m = _map(conn, args.network, args, args.ms or 0)
+            n = app.load(conn, m, APP_ID, _progress)
+            if m.gatherer is not None:
+                print(f"live output: IP tag {m.live_tag} on the Ethernet chip (set it with "
+                      f"`spinn_host --board {host} listen`)")
+            for s in m.slices:
+                if s.pop.model == "injector":
+                    (x, y), p = m.where(s)
+                    print(f"live input {s.pop.label}: core ({x},{y},{p}), key base "
+                          f"0x{m.keys[s.index][0]:08x}")
+            ctl.send_signal(conn, 4, APP_ID)                # SYNC0
+            print(f"started app {APP_ID} on {host}: {n} cores")
+            if not args.board:
+                # a private board lives only as long as this command: run it out
+                _progress("private board: running until --ms elapses or Ctrl-C")
+                try:
+                    time.sleep(args.ms / 1000.0 + 0.5 if args.ms else 1e9)
+                except KeyboardInterrupt:
+                    pass
+    return 0
+
+
+def cmd_ps(args):
+    from host_tools.machine import discover
+    with board(args.board, _progress) as host:
+        _booted(host)
+        with ScpConnection(host) as conn:
+            chips = discover(conn)
+            for (x, y), c in sorted(chips.items()):
+                busy = [(p, s) for p, s in enumerate(c.core_states) if p and s != 15]
+                print(f"({x},{y}): {len(busy)} busy of {c.n_cores - 1} application cores")
+                for p, s in busy:
+                    vcpu = VCPU_BASE + VCPU_SIZE * p
+                    app_id = conn.read(x, y, vcpu + VCPU_OFF_APP_ID, 1)[0]
+                    name = conn.read(x, y, vcpu + VCPU_OFF_APP_NAME, 16)
+                    name = name.split(b"\0")[0].decode("ascii", "replace")
+                    print(f"  core {p:2d} {CPU_STATES[s] if s < 16 else s:8s} app {app_id:3d} "
+                          f"{name}")
+    return 0
+
+
+def cmd_iobuf(args):
+    from host_tools.controller import read_iobuf
+    with board(args.board, _progress) as host:
+        _booted(host)
+        with ScpConnection(host) as conn:
+            sys.stdout.write(read_iobuf(conn, args.x, args.y, args.p))
+    return 0
+
+
+def cmd_routes(args):
+    with board(args.board, _progress) as host:
+        _booted(host)
+        with ScpConnection(host) as conn:
+            copy = conn.read_word(args.x, args.y, SV_BASE + 0xD4)
+            raw = conn.read(args.x, args.y, copy, 1024 * 16)
+            w = np.frombuffer(raw, "<u4").reshape(1024, 4)
+            n = 0
+            for i, (_nf, route, key, mask) in enumerate(w.tolist()):
+                if route >= 0xFF000000:
+                    continue
+                links = "".join("E NENW SWS "[2 * l:2 * l + 2].strip() + " "
+                                for l in range(6) if route >> l & 1)
+                cores = [p for p in range(18) if route >> (6 + p) & 1]
+                print(f"{i:4d} key 0x{key:08x} mask 0x{mask:08x} app {route >> 24:3d} "
+                      f"links {links or '-'} cores {','.join(map(str, cores)) or '-'}")
+                n += 1
+            print(f"{n} entries on ({args.x},{args.y})")
+    return 0
+
+
+def cmd_counters(args):
+    from host_tools.machine import discover
+    with board(args.board, _progress) as host:
+        _booted(host)
+        with ScpConnection(host) as conn:
+            for (x, y) in sorted(discover(conn)):
+                w = np.frombuffer(conn.read(x, y, 0xE1000300, 64), "<u4")
+                shown = ", ".join(f"{n} {v}" for n, v in zip(COUNTERS[:12], w.tolist()) if v)
+                print(f"({x},{y}): {shown or 'all zero'}")
+    return 0
+
+
+def cmd_stop(args):
+    from host_tools import controller as ctl
+    with board(args.board, _progress) as host:
+        _booted(host)
+        with ScpConnection(host) as conn:
+            ctl.stop_application(conn, args.app_id)
+    print(f"stopped app {args.app_id}")
+    return 0
+
+
 def main(argv=None):
     ap = OneLineParser(prog="spinn_host", description=__doc__)
     ap.add_argument("--board", metavar="HOST", help="address of a booted or unbooted board")
     sub = ap.add_subparsers(dest="cmd", required=True)
-    sub.add_parser("info", help="boot the board if needed and describe it").set_defaults(fn=cmd_info)
+    sub.add_parser("info", help="boot the board if needed and describe it").set_defaults(
+        fn=cmd_info)
+
+    def mapped(name, fn, help_text):
+        p = sub.add_parser(name, help=help_text)
+        p.add_argument("network", metavar="NET.toml")
+        p.add_argument("--placer", choices=("spread", "fill"), default="spread",
+                       help="spread slices over the chips (default) or fill chips in turn")
+        p.set_defaults(fn=fn)
+        return p
+
+    p = mapped("run", cmd_run, "map, load, run, extract and report a network")
+    p.add_argument("--ms", type=int, default=1000, help="biological ms to run (default 1000)")
+    pace = p.add_mutually_exclusive_group()
+    pace.add_argument("--realtime", action="store_true", help="1 ms per tick of wall time")
+    pace.add_argument("--fast", action="store_true", help="as fast as possible (default)")
+    p.add_argument("--out", metavar="RUN.npz", help="write the recordings here")
+    p.add_argument("--plot", metavar="FILE.png", help="draw a spike raster here")
+    p = mapped("load", cmd_load, "map, load and start a network (runs until --ms or stop)")
+    p.add_argument("--ms", type=int, default=0, help="run length (default: until stopped)")
+    p.set_defaults(realtime=True)        # a loaded network runs as the board would: paced
+    sub.add_parser("ps", help="application cores: state, app id, name").set_defaults(fn=cmd_ps)
+    p = sub.add_parser("iobuf", help="print a core's IOBUF")
+    for c in ("x", "y", "p"):
+        p.add_argument(c, type=int)
+    p.set_defaults(fn=cmd_iobuf)
+    p = sub.add_parser("routes", help="a chip's multicast routing table")
+    p.add_argument("x", type=int)
+    p.add_argument("y", type=int)
+    p.set_defaults(fn=cmd_routes)
+    sub.add_parser("counters", help="every router's diagnostic counters").set_defaults(
+        fn=cmd_counters)
+    p = sub.add_parser("stop", help="stop an application")
+    p.add_argument("app_id", type=int, nargs="?", default=APP_ID)
+    p.set_defaults(fn=cmd_stop)
     args = ap.parse_args(argv)
     try:
         return args.fn(args)
-    except (ScpError, BoardStartError, OSError) as e:
+    except (ScpError, BoardStartError, OSError, NetworkFileError, NetworkError, CliError,
+            TimeoutError, MemoryError) as e:
         print(f"spinn_host: error: {e}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("spinn_host: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

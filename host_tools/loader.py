@@ -27,14 +27,19 @@ def load_regions(conn, x, y, p, app_id, regions):
 def population_regions(model, neurons, *, base_key, sources=(), shifts=(5, 5),
                        record=("spikes",), run_ticks=0, pacing=None, timer_period_us=1000,
                        time_scale_factor=1, max_delay_slots=16, record_space=1 << 20,
-                       n_colour_bits=4):
+                       n_colour_bits=4, synaptic_data=None, record_ids=None):
     """Regions of a lif / izk core: ``neurons`` are PyNN parameter dicts,
     ``sources`` the :class:`SynapticSource` entries of its master population
-    table, ``record`` a subset of v, gsyn_exc, gsyn_inh, (u), spikes."""
+    table (or ``synaptic_data``: its (POPULATION_TABLE, SYNAPTIC_MATRIX) bytes, made
+    by host_tools.mapping.synapses), ``record`` a subset of v, gsyn_exc, gsyn_inh,
+    (u), spikes; ``record_ids``: {variable: local neuron ids} (default: all)."""
     from spinn_emu.protocol import sdram_layout as L
     R = L.PopulationRegion
     n = len(neurons)
-    pt, mat = L.build_synaptic_data(list(sources), max_delay_slots=max_delay_slots)
+    if synaptic_data is None:
+        pt, mat = L.build_synaptic_data(list(sources), max_delay_slots=max_delay_slots)
+    else:
+        pt, mat = synaptic_data
     build = L.build_lif_params if model == "lif" else L.build_izk_params
     rates = {v: 1 for v in record}
     n_vars = len(L.LIF_RECORDABLES if model == "lif" else L.IZK_RECORDABLES)
@@ -46,11 +51,12 @@ def population_regions(model, neurons, *, base_key, sources=(), shifts=(5, 5),
         R.NEURON_PARAMS: build(neurons),
         R.CURRENT_SOURCE_PARAMS: L.build_current_source_params(),
         R.SYNAPSE_PARAMS: L.build_synapse_params(shifts, max_delay_slots),
-        R.NEURON_RECORDING: L.build_neuron_recording(n, rates, model=model),
+        R.NEURON_RECORDING: L.build_neuron_recording(n, rates, model=model,
+                                                     neurons=record_ids),
         R.PROVENANCE_DATA: L.NEURON_PROVENANCE_SIZE,
         R.RECORDING: L.build_recording_header([record_space] * (n_vars + 2)),
     }
-    if sources:
+    if sources or synaptic_data is not None:
         regions[R.POPULATION_TABLE] = pt
         regions[R.SYNAPTIC_MATRIX] = mat
     return regions
@@ -91,7 +97,9 @@ def read_channel(conn, x, y, layout, header_region, channel):
 def read_spikes(conn, x, y, layout, model, n_neurons):
     """[(tick, neuron ids)] from a lif / izk core's spike channel."""
     from spinn_emu.protocol import sdram_layout as L
-    nv = len(L.LIF_RECORDABLES if model == "lif" else L.IZK_RECORDABLES)
+    # the spike channel follows the matrix ones: izk has 3 unless u is recorded, which
+    # population_regions never asks for
+    nv = len(L.LIF_RECORDABLES)
     raw = read_channel(conn, x, y, layout, L.PopulationRegion.RECORDING, nv)
     return [(t, ids.tolist()) for t, ids in L.parse_spike_records(raw, n_neurons)]
 

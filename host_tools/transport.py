@@ -16,6 +16,7 @@ from spinn_emu.protocol.errors import ProtocolError
 from spinn_emu.protocol.scp import ScpRequest, decode_reply, encode_request
 from spinn_emu.protocol.sdp import SdpMessage, decode_udp, encode_udp
 
+WINDOW = 8                      # SCP requests in flight (spinnman's default)
 RETRY_CODES = {ScpRc.RC_TIMEOUT, ScpRc.RC_P2P_TIMEOUT, ScpRc.RC_LEN, ScpRc.RC_P2P_NOREPLY,
                ScpRc.RC_P2P_BUSY}
 
@@ -102,15 +103,66 @@ class ScpConnection:
             length -= n
         return bytes(out)
 
-    def write(self, x, y, addr, data, p=0):
+    def write(self, x, y, addr, data, p=0, window=WINDOW):
+        """Write ``data`` in 256-byte CMD_WRITEs, up to ``window`` in flight (as
+        spinnman's SCP pipeline); each is retried on timeout like :meth:`call`."""
+        chunks = []
         pos = 0
         while pos < len(data):
-            chunk = data[pos:pos + 256]
+            chunk = bytes(data[pos:pos + 256])
+            a = addr + pos
             n = len(chunk)
-            typ = 2 if addr % 4 == 0 and n % 4 == 0 else 1 if addr % 2 == 0 and n % 2 == 0 else 0
-            self.call(x, y, p, ScpCmd.CMD_WRITE, addr, n, typ, chunk)
-            addr += n
+            typ = 2 if a % 4 == 0 and n % 4 == 0 else 1 if a % 2 == 0 and n % 2 == 0 else 0
+            chunks.append((a, n, typ, chunk))
             pos += n
+        if window <= 1 or len(chunks) <= 1:
+            for a, n, typ, chunk in chunks:
+                self.call(x, y, p, ScpCmd.CMD_WRITE, a, n, typ, chunk)
+            return
+        self._pipelined(x, y, p, ScpCmd.CMD_WRITE, chunks, window)
+
+    def _pipelined(self, x, y, p, cmd, chunks, window):
+        pending = {}                  # seq -> [raw, deadline, tries, chunk]
+        todo = list(reversed(chunks))
+        while todo or pending:
+            while todo and len(pending) < window:
+                a, n, typ, chunk = todo.pop()
+                self.seq = (self.seq + 1) & 0xFFFF
+                req = encode_request(ScpRequest(cmd, self.seq, a, n, typ, chunk))
+                raw = encode_udp(SdpMessage(0x87, 0xFF, p, PORT_ETH, x, y, 0, 0, req))
+                self.sock.send(raw)
+                pending[self.seq] = [raw, time.monotonic() + self.timeout, 1, a]
+            soonest = min(v[1] for v in pending.values())
+            self.sock.settimeout(max(0.0, soonest - time.monotonic()) or 1e-4)
+            try:
+                data_in = self.sock.recv(1024)
+            except (socket.timeout, ConnectionRefusedError):
+                now = time.monotonic()
+                for seq, v in pending.items():
+                    if v[1] <= now:
+                        if v[2] >= self.retries:
+                            raise ScpError(f"command {cmd} to ({x},{y},{p}) at 0x{v[3]:08x} "
+                                           f"failed after {self.retries} tries: timeout")
+                        self.sock.send(v[0])
+                        v[1], v[2] = now + self.timeout, v[2] + 1
+                continue
+            try:
+                rep = decode_udp(data_in)
+                rc = int.from_bytes(rep.data[0:2], "little")
+                rseq = int.from_bytes(rep.data[2:4], "little")
+            except (ProtocolError, IndexError):
+                continue
+            v = pending.get(rseq)
+            if v is None:
+                continue
+            if rc == ScpRc.RC_OK:
+                del pending[rseq]
+            elif rc in RETRY_CODES and v[2] < self.retries:
+                self.sock.send(v[0])
+                v[1], v[2] = time.monotonic() + self.timeout, v[2] + 1
+            else:
+                raise ScpError(f"command {cmd} to ({x},{y},{p}) at 0x{v[3]:08x} failed: "
+                               f"{_rc_name(rc)}", rc)
 
     def read_word(self, x, y, addr):
         return int.from_bytes(self.read(x, y, addr, 4), "little")

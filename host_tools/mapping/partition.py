@@ -1,0 +1,67 @@
+"""Partition: populations into core-sized slices.
+
+``partition(network, max_atoms=None) -> [Slice]`` -- one slice per core, in
+population order. A neuron slice is as large as the kernel allows
+(:data:`MAX_ATOMS`) and its DTCM estimate (:func:`dtcm_bytes`) fits the core's
+64 KB (chip-and-kernels §7); its SDRAM is checked at placement, where the chip's
+free SDRAM is known. An injector is one slice whatever its size (it only turns
+UDP events into packets).
+"""
+from dataclasses import dataclass
+
+from host_tools.network import NetworkError, Population
+
+DTCM = 64 * 1024                 # ARM968 data TCM per core
+DTCM_RESERVED = 12 * 1024        # stack, SARK, the kernel's own statics (estimate)
+MAX_ATOMS = {"lif": 256, "izk": 256, "poisson": 256, "array": 256}
+MAX_INJECTOR_IDS = 1 << 12       # the key bits an injector slice owns (keys.py)
+RING_SLOTS = 16                  # delay slots of the ring buffer (1..16 ticks)
+# bytes per neuron in DTCM: state + params + synapse state, ring buffer (2 types x
+# 16 slots x u16), recording indices and the spike bitfield (chip-and-kernels §7)
+_PER_NEURON = {"lif": 32 + 12 + 4 + 2 * RING_SLOTS * 2 + 16,
+               "izk": 36 + 12 + 4 + 2 * RING_SLOTS * 2 + 16,
+               "poisson": 48, "array": 16}
+
+
+@dataclass(eq=False)
+class Slice:
+    """Neurons ``lo:hi`` of ``pop``; ``index`` is the slice's number in the mapping."""
+    pop: Population
+    lo: int
+    hi: int
+    index: int
+
+    @property
+    def n(self):
+        return self.hi - self.lo
+
+    @property
+    def label(self):
+        return f"{self.pop.label}[{self.lo}:{self.hi}]"
+
+
+def dtcm_bytes(model, n):
+    return DTCM_RESERVED + _PER_NEURON.get(model, 0) * n
+
+
+def atoms_per_core(model, max_atoms=None):
+    """The largest slice of ``model`` a core holds."""
+    n = (max_atoms or {}).get(model, MAX_ATOMS.get(model, 1))
+    while n > 1 and dtcm_bytes(model, n) > DTCM:
+        n -= 1
+    return n
+
+
+def partition(network, max_atoms=None):
+    slices = []
+    for p in network.populations:
+        if p.model == "injector":
+            if p.size > MAX_INJECTOR_IDS:
+                raise NetworkError(f"population {p.label}: an injector takes at most "
+                                   f"{MAX_INJECTOR_IDS} ids")
+            step = p.size
+        else:
+            step = atoms_per_core(p.model, max_atoms)
+        for lo in range(0, p.size, step):
+            slices.append(Slice(p, lo, min(p.size, lo + step), len(slices)))
+    return slices

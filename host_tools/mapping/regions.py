@@ -1,0 +1,68 @@
+"""Regions: every core's data, as FEC's data specification would write it
+(layouts in spinn_emu.protocol.sdram_layout, docs/regions.md).
+
+* :func:`neuron_parameters` -- per-neuron values of a population (numbers,
+  per-neuron lists and distributions resolved with the network's seed);
+* :func:`slice_regions` -- {region id: bytes | size} of one slice's core.
+"""
+
+from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol.live_io import InjectorConfig
+from host_tools.loader import poisson_regions, population_regions
+from host_tools.mapping.synapses import synaptic_data
+from host_tools.network import DEFAULTS, INITIAL, NetworkError, values
+
+
+def neuron_parameters(pop, rng):
+    """{name: float array of pop.size}: PyNN parameters and initial state (lif/izk),
+    or {"rate": ...} (poisson). Drawn in a fixed order (parameters by name, then
+    initial values by name) so adding a population does not change the others' draws
+    -- each population draws from ``rng`` in file order."""
+    n = pop.size
+    where = f"population {pop.label}"
+    if pop.model in DEFAULTS:
+        out = {}
+        for name in sorted(DEFAULTS[pop.model]):
+            out[name] = values(pop.params.get(name, DEFAULTS[pop.model][name]), n, rng,
+                               f"{where}: {name}")
+        for name in sorted(INITIAL[pop.model]):
+            out[name] = values(pop.initial.get(name, INITIAL[pop.model][name]), n, rng,
+                               f"{where}: initial {name}")
+        return out
+    if pop.model == "poisson":
+        r = values(pop.rate, n, rng, f"{where}: rate")
+        if r.min() < 0:
+            raise NetworkError(f"{where}: negative rate {r.min():g} Hz")
+        return {"rate": r}
+    return {}
+
+
+def slice_regions(s, key, params, blocks, shifts, *, run_ticks=0, pacing=None,
+                  time_scale_factor=1, seed=1):
+    (base, _mask, colour) = key
+    pop = s.pop
+    period = 1000 * time_scale_factor
+    if pop.model in ("lif", "izk"):
+        neurons = [{k: float(v[i]) for k, v in params.items()} for i in range(s.lo, s.hi)]
+        record, ids = [], {}
+        for var in pop.record:
+            sel = pop.recorded(var)
+            local = sel[(sel >= s.lo) & (sel < s.hi)] - s.lo
+            if local.size:
+                record.append(var)
+                ids[var] = local.tolist()
+        return population_regions(
+            pop.model, neurons, base_key=base, shifts=tuple(shifts), record=tuple(record),
+            run_ticks=run_ticks, pacing=pacing, timer_period_us=period,
+            time_scale_factor=time_scale_factor, n_colour_bits=colour,
+            synaptic_data=synaptic_data(blocks) if blocks else None, record_ids=ids)
+    if pop.model == "poisson":
+        return poisson_regions(params["rate"][s.lo:s.hi].tolist(), base_key=base,
+                               seed=seed * 1000 + s.index, run_ticks=run_ticks,
+                               pacing=pacing, timer_period_us=period, n_colour_bits=colour)
+    if pop.model == "injector":
+        return {0: L.build_system_region("injector", period, time_scale_factor, 0,
+                                         L.PACING_REAL_TIME if pacing is None else pacing),
+                1: InjectorConfig(prefix=base, prefix_type=1).build(), 4: 64}
+    raise NetworkError(f"population {pop.label}: model {pop.model!r} has no kernel on the "
+                       "board yet")
