@@ -110,6 +110,9 @@ def map_network(network, machine, *, run_ticks=0, pacing=None, placer="spread",
                 s.label) for s in slices if targets[s.index]]
     raw = route(nets, machine)
     protected = _defaulted(nets, machine)
+    for s in slices:            # sent, routed nowhere: dropped at the source, so no cover
+        if not targets[s.index]:
+            protected.setdefault(placements[s.index][0], []).append(keys[s.index][:2])
     tables = {}
     for chip, entries in raw.items():
         free = (router_entries or {}).get(chip, ROUTER_ENTRIES)

@@ -2,17 +2,18 @@
 
 ``minimise(entries, target_length, protected=()) -> [RoutingEntry]``
 
-Entries of one route are merged into covering entries (key = the common bits,
-mask = the bits where they all agree) when the cover intersects no entry of a
-different route and no ``protected`` key/mask (keys this chip must leave to
-default routing). A group whose whole cover would intersect is split on the
-highest bit where its keys differ and each half tried again, down to single
-entries, which never intersect (the mapper's entries are disjoint). No two
-entries of different routes overlap, so the order of the table does not matter
-and every key an entry matched keeps its route. A cover also matches keys that
-no entry matched; that is safe for keys nothing sends, and the keys that pass
-through this chip by default routing are ``protected``. Not as tight as rig's
-ordered covering (which uses the table's order as well); the tests compare them.
+An ordered covering (after Mundy et al. 2016, as rig's): the entries are grouped
+by route, the groups ordered smallest first, and each group's entries merged
+into covering entries (key = the bits they all share, the rest X). The router
+takes the first match (chip-and-kernels §4), so a cover may span the keys of
+groups placed before it, but never a key of a group placed after it, nor a
+``protected`` key/mask (keys that reach this chip and must find no entry: those
+passed on by default routing and those nothing routes, which are dropped). A
+group whose whole cover would capture such a key is split on the highest bit
+where its keys differ and each half tried again, down to the original entries,
+which never overlap (the mapper's key blocks are disjoint). Every key an entry
+matched keeps its route; keys no entry matched and nothing sends may now match
+one. The tests compare the result with rig's ``minimise``.
 """
 from host_tools.mapping.routing import RoutingEntry
 
@@ -67,12 +68,15 @@ def minimise(entries, target_length, protected=(), where=""):
     by_route = {}
     for e in entries:
         by_route.setdefault(e.route, []).append(e)
+    # smallest groups first, the largest last (its cover may then span the others)
+    groups = sorted(by_route.items(), key=lambda kv: (len(kv[1]), kv[0]))
     out = []
-    for r, group in by_route.items():
-        others = [(e.key, e.mask) for e in entries if e.route != r] + list(protected)
-        out += _merge(sorted(group, key=lambda e: e.key), others, r)
+    for g, (r, group) in enumerate(groups):
+        later = [(e.key, e.mask) for _, grp in groups[g + 1:] for e in grp]
+        covers = _merge(sorted(group, key=lambda e: e.key), later + list(protected), r)
+        out += sorted(covers, key=lambda e: (e.key, e.mask))
     if len(out) > target_length:
         raise TableTooLarge(f"routing table{where} needs {len(out)} entries after "
                             f"minimisation (from {len(entries)}); the router has "
                             f"{target_length} free")
-    return sorted(out, key=lambda e: (e.key, e.mask))
+    return out
