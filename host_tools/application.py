@@ -19,7 +19,8 @@ from spinn_emu.protocol.live_io import GathererConfig
 from host_tools import controller as ctl
 from host_tools.loader import load_regions, read_channel, read_provenance
 
-KERNEL = {"lif": "lif", "izk": "izk", "poisson": "poisson", "injector": "injector"}
+KERNEL = {"lif": "lif", "izk": "izk", "poisson": "poisson", "injector": "injector",
+          "array": "array"}
 #: provenance counters worth a warning when non-zero (name -> what it means)
 WARN = {"timer_tic_has_overrun": "ticks overran (real time not held)",
         "n_saturations": "ring-buffer additions saturated",

@@ -305,9 +305,16 @@ class Network:
                 if ids.size and (ids[0] < 0 or ids[-1] >= p.size):
                     raise NetworkError(f"{where}: record: {var}: neuron id outside 0..{p.size - 1}")
             if p.model == "array":
-                if p.spike_times is None or len(p.spike_times) != p.size:
+                if (not isinstance(p.spike_times, (list, tuple))
+                        or len(p.spike_times) != p.size):
                     raise NetworkError(f"{where}: spike_times needs one list per source "
                                        f"({p.size})")
+                for i, ts in enumerate(p.spike_times):
+                    if not isinstance(ts, (list, tuple)) or not all(
+                            isinstance(t, (int, float)) and not isinstance(t, bool)
+                            and t >= 0 for t in ts):
+                        raise NetworkError(f"{where}: spike_times[{i}] must be a list of "
+                                           "times >= 0 (ms)")
             if p.model == "injector" and p.port is not None and not 1 <= p.port <= 65535:
                 raise NetworkError(f"{where}: port {p.port} is not a UDP port")
             if p.live_output and p.model not in ("lif", "izk", "poisson"):

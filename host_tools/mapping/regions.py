@@ -3,7 +3,9 @@
 
 * :func:`neuron_parameters` -- per-neuron values of a population (numbers,
   per-neuron lists and distributions resolved with the network's seed);
-* :func:`slice_regions` -- {region id: bytes | size} of one slice's core.
+* :func:`slice_regions` -- {region id: bytes | size} of one slice's core. A
+  SpikeSourceArray spike at time t ms is sent in tick round(t) (the timestep is
+  1 ms) and reaches its targets ``delay`` ticks later.
 """
 
 from spinn_emu.protocol import sdram_layout as L
@@ -64,5 +66,16 @@ def slice_regions(s, key, params, blocks, shifts, *, run_ticks=0, pacing=None,
         return {0: L.build_system_region("injector", period, time_scale_factor, 0,
                                          L.PACING_REAL_TIME if pacing is None else pacing),
                 1: InjectorConfig(prefix=base, prefix_type=1).build(), 4: 64}
+    if pop.model == "array":
+        pairs = [(int(round(t)), i - s.lo) for i in range(s.lo, s.hi)
+                 for t in pop.spike_times[i]]
+        if any(t < 0 for t, _ in pairs):
+            raise NetworkError(f"population {pop.label}: a spike time is negative")
+        keys = [base | (i << colour) for i in range(s.n)]
+        R = L.SpikeArrayRegion
+        return {R.SYSTEM: L.build_system_region("array", period, time_scale_factor, run_ticks,
+                                                L.PACING_REAL_TIME if pacing is None else pacing),
+                R.SPIKE_ARRAY_PARAMS: L.build_spike_array_params(keys, pairs, colour),
+                R.PROVENANCE: L.SPIKE_ARRAY_PROVENANCE_SIZE}
     raise NetworkError(f"population {pop.label}: model {pop.model!r} has no kernel on the "
-                       "board yet")
+                       "board")

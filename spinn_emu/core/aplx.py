@@ -18,6 +18,7 @@ KERNELS = {
     "lif": "spinn_emu.core.kernels.neuron_core:LifNeuronCore",
     "izk": "spinn_emu.core.kernels.neuron_core:IzkNeuronCore",
     "poisson": "spinn_emu.core.kernels.poisson_core:PoissonSourceCore",
+    "array": "spinn_emu.core.kernels.spike_array:SpikeSourceArrayCore",
 }
 
 __all__ = ["IMAGE_SIZE", "KERNELS", "ImageError", "build_image", "kernel_class", "parse_image"]

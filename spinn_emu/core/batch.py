@@ -1,6 +1,6 @@
 """A worker's compiled cores: one tick's work for all of them in two numba calls.
 
-The neuron cores (``lif``, ``izk``) and Poisson sources a worker runs are a
+The neuron cores (``lif``, ``izk``), Poisson sources and spike arrays a worker runs are a
 *batch*. Their state lives in a few flat arrays, one *arena* per dtype: when the
 batch is made, every array a kernel names in ``batch_fields`` is copied into
 its arena and the kernel's attribute rebound to that slice (reshaped, still
@@ -35,11 +35,13 @@ from spinn_emu.router.mc import FLAG_SHIFT, mc_chip_order, mc_route_chips
 
 from .kernels import neuron_core as nc
 from .kernels import poisson_core as pc
+from .kernels import spike_array as sa
 
 NEURON = 1
 POISSON = 2
+ARRAY = 3
 # columns of ``cfg`` (one row per batch core, in engine order)
-B_KIND = 0          # NEURON / POISSON
+B_KIND = 0          # NEURON / POISSON / ARRAY
 B_TIME_BASE = 1     # board tick of the core's local tick 0
 B_CHIP = 2          # slot of the core's chip among the worker's chips
 B_P = 3             # the core's processor number
@@ -48,7 +50,8 @@ N_B = 4
 #: the arenas, by dtype, in the order the compiled calls take them
 ARENA_DTYPES = (np.int32, np.uint32, np.uint16, np.uint8, np.int64, np.uint64)
 _ARENA = {np.dtype(d): i for i, d in enumerate(ARENA_DTYPES)}
-MAX_FIELDS = max(len(nc.NeuronCore.batch_fields), len(pc.PoissonSourceCore.batch_fields))
+MAX_FIELDS = max(len(nc.NeuronCore.batch_fields), len(pc.PoissonSourceCore.batch_fields),
+                 len(sa.SpikeSourceArrayCore.batch_fields))
 
 # neuron fields (nc.NeuronCore.batch_fields order)
 NF_SC, NF_PARAMS, NF_SYN, NF_STATE, NF_RING, NF_RB_SHIFTS, NF_KEYS, NF_REC = range(8)
@@ -58,17 +61,21 @@ NF_ROW_OFF, NF_ROW_WORDS, NF_CF = range(22, 25)
 # Poisson fields (pc.PoissonSourceCore.batch_fields order)
 PF_SC, PF_SRC, PF_GLOB, PF_SEED, PF_FIRST, PF_RATE, PF_START, PF_END = range(8)
 PF_NEXT, PF_COUNTS, PF_KEYS, PF_QUEUE, PF_PK, PF_TK, PF_REC_BUF, PF_REC_CB = range(8, 16)
+# spike-array fields (sa.SpikeSourceArrayCore.batch_fields order)
+AF_SC, AF_TICKS, AF_SOURCES, AF_KEYS, AF_TK = range(5)
 PF_REC_META = 16
 
 
 def batch_kind(kernel):
-    """NEURON / POISSON for a started kernel the batch can run, else 0."""
+    """NEURON / POISSON / ARRAY for a started kernel the batch can run, else 0."""
     if not getattr(kernel, "_initialised", False):
         return 0
     if isinstance(kernel, nc.NeuronCore):
         return NEURON
     if isinstance(kernel, pc.PoissonSourceCore):
         return POISSON
+    if isinstance(kernel, sa.SpikeSourceArrayCore):
+        return ARRAY
     return 0
 
 
@@ -120,7 +127,7 @@ class CoreBatch:
             row[B_TIME_BASE] = c.time_base or 0     # None before its first run: see set_time_bases
             row[B_CHIP] = slot[c.chip.index]
             row[B_P] = c.p
-            n_out += k.send_buf.size if row[B_KIND] == NEURON else k.n
+            n_out += k.n if row[B_KIND] == POISSON else k.send_buf.size
             for f, path in enumerate(k.batch_fields):
                 a = _get(k, path)
                 if not a.flags.c_contiguous or a.ndim > 2:
@@ -226,9 +233,17 @@ def batch_tick(t, cfg, dirs, i32, u32, u16, u8, i64, u64, out_keys, out_payloads
             for q in range(a, pos):
                 out_payloads[q] = 0
                 out_flags[q] = 0
-        else:
+        elif cfg[j, B_KIND] == POISSON:
             pos = _poisson_tick(tl, d, u32, u8, i64, u64, out_keys, out_payloads, out_flags,
                                 pos)
+        else:
+            a = pos
+            pos = sa.spike_array_tick(tl, _v1(i64, d, AF_SC), _v1(u32, d, AF_TICKS),
+                                      _v1(u32, d, AF_SOURCES), _v1(u32, d, AF_KEYS),
+                                      _v1(i64, d, AF_TK), out_keys, pos)
+            for q in range(a, pos):
+                out_payloads[q] = 0
+                out_flags[q] = 0
     start[cfg.shape[0]] = pos
 
 
@@ -308,7 +323,7 @@ def batch_receive(t, cfg, dirs, alive, rows, blocks, chips, n_cores, i32, u32, u
                         _v2(i64, d, NF_AL), _v1(i64, d, NF_ROW_OFF),
                         _v1(u32, d, NF_ROW_WORDS), _v1(u16, d, NF_RING),
                         _v1(i64, d, NF_CF), _v1(i64, d, NF_K))
-        else:
+        elif cfg[j, B_KIND] == POISSON:
             pc.poisson_core_receive(keys[a:b], payloads[a:b], flags[a:b],
                                     _v1(i64, d, PF_SC), _v2(i64, d, PF_QUEUE),
                                     _v1(i64, d, PF_PK))
