@@ -9,7 +9,7 @@ import time
 import numpy as np
 
 from spinn_emu.cliutil import OneLineParser
-from spinn_emu.consts import SV_BASE, VCPU_BASE, VCPU_SIZE
+from spinn_emu.consts import VCPU_BASE, VCPU_SIZE
 from spinn_emu.protocol.structs import VCPU_OFF_APP_ID, VCPU_OFF_APP_NAME
 
 from host_tools.board import BoardStartError, board
@@ -23,6 +23,7 @@ COUNTERS = ("local_multicast", "external_multicast", "local_p2p", "external_p2p"
             "local_nn", "external_nn", "local_fr", "external_fr", "dropped_multicast",
             "dropped_p2p", "dropped_nn", "dropped_fr", "counter12", "counter13",
             "counter14", "counter15")
+LINK_NAMES = ("E", "NE", "N", "W", "SW", "S")
 CPU_STATES = ("DEAD", "PWRDN", "RTE", "WDOG", "INIT", "READY", "C_MAIN", "RUN", "SYNC0",
               "SYNC1", "PAUSE", "FINISHED", "12", "13", "14", "IDLE")
 
@@ -179,23 +180,17 @@ def cmd_iobuf(args):
 
 
 def cmd_routes(args):
+    from host_tools.controller import read_routes
     with board(args.board, _progress) as host:
         _booted(host)
         with ScpConnection(host) as conn:
-            copy = conn.read_word(args.x, args.y, SV_BASE + 0xD4)
-            raw = conn.read(args.x, args.y, copy, 1024 * 16)
-            w = np.frombuffer(raw, "<u4").reshape(1024, 4)
-            n = 0
-            for i, (_nf, route, key, mask) in enumerate(w.tolist()):
-                if route >= 0xFF000000:
-                    continue
-                links = "".join("E NENW SWS "[2 * l:2 * l + 2].strip() + " "
-                                for l in range(6) if route >> l & 1)
-                cores = [p for p in range(18) if route >> (6 + p) & 1]
-                print(f"{i:4d} key 0x{key:08x} mask 0x{mask:08x} app {route >> 24:3d} "
-                      f"links {links or '-'} cores {','.join(map(str, cores)) or '-'}")
-                n += 1
-            print(f"{n} entries on ({args.x},{args.y})")
+            entries = read_routes(conn, args.x, args.y)
+        for i, (key, mask, route, app_id) in enumerate(entries):
+            links = " ".join(LINK_NAMES[l] for l in range(6) if route >> l & 1)
+            cores = [p for p in range(18) if route >> (6 + p) & 1]
+            print(f"{i:4d} key 0x{key:08x} mask 0x{mask:08x} app {app_id:3d} "
+                  f"links {links or '-'} cores {','.join(map(str, cores)) or '-'}")
+        print(f"{len(entries)} entries on ({args.x},{args.y})")
     return 0
 
 

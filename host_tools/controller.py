@@ -5,11 +5,12 @@ Argument packing uses the codecs of :mod:`spinn_emu.protocol.scp`
 """
 import time
 
-from spinn_emu.consts import (ALLOC_TAG_RETRY, SDRAM_SYS, VCPU_BASE, VCPU_SIZE, AllocOp,
-                              CpuState, IptagOp, RtrOp, ScpCmd, ScpRc, Signal)
+from spinn_emu.consts import (ALLOC_TAG_RETRY, SDRAM_SYS, SV_BASE, VCPU_BASE, VCPU_SIZE,
+                              AllocOp, CpuState, IptagOp, RtrOp, ScpCmd, ScpRc, Signal)
 from spinn_emu.protocol.aplx import build_image
 from spinn_emu.protocol.scp import (alloc_arg1, id_op_mask, iptag_arg1, rtr_arg1, signal_word)
-from spinn_emu.protocol.structs import VCPU_OFF_CPU_STATE, VCPU_OFF_IOBUF, RouterEntry
+from spinn_emu.protocol.structs import (VCPU_OFF_CPU_STATE, VCPU_OFF_IOBUF, RouterEntry,
+                                        Sv)
 from host_tools.transport import ScpError
 
 # Which signals travel by MC (root chip only) and which by NN (protocols §3.4.7).
@@ -125,3 +126,25 @@ def read_iobuf(conn, x, y, p):
             out.append(conn.read(x, y, ptr + 16, min(used, 1 << 16)))
         ptr = nxt
     return b"".join(out).decode("utf-8", "replace")
+
+
+def sv_offset(field):
+    """Byte offset of ``field`` in the sv (the Sv codec, protocols §7.1)."""
+    import construct
+    names = [c.name for c in Sv.subcons]
+    return construct.Struct(*Sv.subcons[:names.index(field)]).sizeof()
+
+
+def read_routes(conn, x, y):
+    """[(key, mask, route, app_id)] of chip (x, y)'s multicast table in entry order,
+    from SC&MP's copy at sv->rtr_copy, as spinnman's get_multicast_routes reads it:
+    the app_id is the low byte of ``free`` (rtr_mc_set), free entries (route >=
+    0xFF000000) are left out."""
+    copy_ptr = conn.read_word(x, y, SV_BASE + sv_offset("rtr_copy"))
+    raw = conn.read(x, y, copy_ptr, 1024 * RouterEntry.sizeof())
+    out = []
+    for i in range(1024):
+        e = RouterEntry.parse(raw[16 * i:16 * i + 16])
+        if e.route < 0xFF000000:
+            out.append((e.key, e.mask, e.route & 0xFFFFFF, e.free & 0xFF))
+    return out

@@ -53,9 +53,14 @@ class Mapping:
 
 
 def map_network(network, machine, *, run_ticks=0, pacing=None, placer="spread",
-                router_entries=None, time_scale_factor=1, live_tag=1, max_atoms=None):
+                router_entries=None, time_scale_factor=1, live_tag=1, max_atoms=None,
+                entries_per_neuron=False):
     """Run the pipeline. ``router_entries``: {chip: free entries} from discovery
-    (default ROUTER_ENTRIES each); ``run_ticks`` 0 runs until stopped."""
+    (default ROUTER_ENTRIES each); ``run_ticks`` 0 runs until stopped.
+    ``entries_per_neuron`` routes each neuron's key with an entry of its own (as a
+    naive router would), not one per slice: tables then need minimising (the tests
+    use it to exercise minimisation on a board whose 63 cores never need 1,024
+    entries otherwise)."""
     network.validate()
     slices = partition(network, max_atoms)
     live = any(p.live_output for p in network.populations)
@@ -106,8 +111,18 @@ def map_network(network, machine, *, run_ticks=0, pacing=None, placer="spread",
             targets[s.index].add(gatherer)
 
     # routing: one net per source slice that reaches anything
-    nets = [Net(keys[s.index][0], keys[s.index][1], placements[s.index][0], targets[s.index],
-                s.label) for s in slices if targets[s.index]]
+    nets = []
+    for s in slices:
+        if not targets[s.index]:
+            continue
+        key, mask, colour = keys[s.index]
+        if entries_per_neuron:
+            step = 1 << colour
+            nets += [Net(key + i * step, (0xFFFFFFFF << colour) & 0xFFFFFFFF,
+                         placements[s.index][0], targets[s.index], f"{s.label}#{i}")
+                     for i in range(s.n)]
+        else:
+            nets.append(Net(key, mask, placements[s.index][0], targets[s.index], s.label))
     raw = route(nets, machine)
     protected = _defaulted(nets, machine)
     for s in slices:            # sent, routed nowhere: dropped at the source, so no cover

@@ -6,11 +6,10 @@ import time
 
 import pytest
 
-from spinn_emu.consts import PORT_ETH, CpuState, ScpCmd, Signal
+from spinn_emu.consts import CpuState, ScpCmd, Signal
 from spinn_emu.protocol.aplx import build_image
 from spinn_emu.protocol.eieio import EieioData, EieioType, decode_eieio, encode_eieio_data
 from spinn_emu.protocol.live_io import GathererConfig, InjectorConfig
-from spinn_emu.protocol.scp import iptag_arg1
 from spinn_emu.protocol.sdp import SdpMessage, encode_udp
 from spinn_emu.protocol.sdram_layout import build_system_region
 from host_tools import controller as ctl

@@ -4,7 +4,7 @@ puts them in the next sync state (SYNC1 after a SYNC0 start); the SYNC1
 signal resumes them and time carries on where it stopped."""
 import pytest
 
-from spinn_emu.consts import CpuState, ScpCmd, Signal
+from spinn_emu.consts import CpuState, Signal
 from spinn_emu.protocol import sdram_layout as L
 from spinn_emu.protocol.scp import ScpRequest, encode_request
 from spinn_emu.protocol.sdp import SdpMessage

@@ -29,7 +29,6 @@ transcript with tests/board/pcap_to_transcript.py and replays that.
 from __future__ import annotations
 
 import dataclasses
-import os
 import re
 import socket
 import subprocess
