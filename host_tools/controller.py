@@ -108,6 +108,15 @@ def iptag_set(conn, tag, ip, port, strip=True, x=0, y=0):
               port, ip_word, n_args=1)
 
 
+def reverse_iptag_set(conn, tag, rx_port, x, y, p, sdp_port=1):
+    """A reverse IP tag on the Ethernet chip: UDP sent to board:``rx_port`` goes as SDP
+    to core (x, y, p), port ``sdp_port`` (spinnman's ReverseIPTagSet, protocols
+    §3.4.4)."""
+    conn.call(0, 0, 0, ScpCmd.CMD_IPTAG,
+              iptag_arg1(IptagOp.IPTAG_SET, tag, 0b0011, dest_port_cpu=p) | (sdp_port << 13),
+              (x << 24) | (y << 16) | rx_port, 0, n_args=1)
+
+
 def core_state(conn, x, y, p):
     """The core's cpu_state byte from its vcpu block (protocols §7.4)."""
     return CpuState(conn.read(x, y, VCPU_BASE + VCPU_SIZE * p + VCPU_OFF_CPU_STATE, 1)[0])

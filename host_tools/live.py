@@ -1,0 +1,159 @@
+"""Live spikes to and from a running network, by population and neuron index.
+
+``LiveConnection(host, mapping)`` binds a UDP socket, points the mapping's live
+output tag at it and gives every injector population a reverse IP tag (its
+``port``, or one chosen from :data:`FIRST_PORT`), so that:
+
+* :meth:`LiveConnection.send` (population, neuron ids) sends one raw EIEIO packet
+  of 16-bit ids to the injector's port -- what any UDP client can do
+  (docs/live_io.md);
+* :meth:`LiveConnection.receive` returns the output spikes that arrived as
+  ``(population, neuron, tick)`` tuples; iterating over the connection yields
+  them as they come; :meth:`LiveConnection.on_spikes` registers a callback run by
+  a background thread for each batch (several live populations at once).
+
+Only UDP: the keys are decoded with what the mapping allocated, as sPyNNaker's
+live connections use its database.
+"""
+import socket
+import struct
+import threading
+import time
+
+from spinn_emu.protocol.eieio import decode_eieio
+from spinn_emu.protocol.errors import ProtocolError
+from host_tools import controller as ctl
+from host_tools.transport import ScpConnection
+
+FIRST_PORT = 12345          # reverse IP tag ports given to injectors without a port
+FIRST_REVERSE_TAG = 2       # tags 2.. for injectors (tag 1: the live output)
+MAX_IDS_PER_PACKET = 127    # 16-bit ids in one EIEIO data packet (256-byte SDP limit)
+
+
+class LiveConnection:
+    def __init__(self, host, mapping, conn=None, listen_host="127.0.0.1"):
+        self.host = host
+        self.mapping = mapping
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((listen_host, 0))
+        self.sock.settimeout(0.1)
+        self.ports = {}                      # injector population -> board UDP port
+        self._decode = {}                    # key block -> (population, first neuron, colour)
+        own = conn is None
+        conn = conn or ScpConnection(host)
+        try:
+            if mapping.gatherer is not None:
+                ctl.iptag_set(conn, mapping.live_tag, listen_host, self.sock.getsockname()[1],
+                              strip=True)
+            used = {p.port for p in mapping.network.populations if p.port}
+            nxt = FIRST_PORT
+            for k, s in enumerate(s for s in mapping.slices if s.pop.model == "injector"):
+                port = s.pop.port
+                if port is None:
+                    while nxt in used:
+                        nxt += 1
+                    port, nxt = nxt, nxt + 1
+                (x, y), p = mapping.where(s)
+                ctl.reverse_iptag_set(conn, FIRST_REVERSE_TAG + k, port, x, y, p)
+                self.ports[s.pop.label] = port
+        finally:
+            if own:
+                conn.close()
+        for s in mapping.slices:
+            key, mask, colour = mapping.keys[s.index]
+            if s.pop.live_output:
+                self._decode[key & mask] = (s.pop.label, s.lo, colour, mask)
+        self._mask = next(iter(self._decode.values()))[3] if self._decode else 0
+        self._callbacks = []
+        self._thread = None
+        self._stop = threading.Event()
+        self.dropped = 0                     # packets that were not output spikes
+
+    # --- in -----------------------------------------------------------------------
+    def send(self, population, ids):
+        """Inject neuron ``ids`` of injector ``population`` now (one EIEIO packet of
+        16-bit ids per 127)."""
+        port = self.ports.get(population)
+        if port is None:
+            raise KeyError(f"{population!r} is not a live injector of this network "
+                           f"(injectors: {', '.join(self.ports) or 'none'})")
+        ids = [int(i) for i in ids]
+        size = self.mapping.network.population(population).size
+        bad = [i for i in ids if not 0 <= i < size]
+        if bad:
+            raise ValueError(f"{population}: neuron {bad[0]} outside 0..{size - 1}")
+        for a in range(0, len(ids), MAX_IDS_PER_PACKET):
+            chunk = ids[a:a + MAX_IDS_PER_PACKET]
+            self.sock.sendto(struct.pack(f"<BB{len(chunk)}H", len(chunk), 0, *chunk),
+                             (self.host, port))
+
+    # --- out ----------------------------------------------------------------------
+    def _spikes(self, raw):
+        try:
+            msg = decode_eieio(raw)
+        except ProtocolError:
+            self.dropped += 1
+            return []
+        out = []
+        t = getattr(msg, "payload_prefix", None)
+        for key in getattr(msg, "keys", ()):
+            hit = self._decode.get(key & self._mask)
+            if hit is None:
+                self.dropped += 1
+                continue
+            label, lo, colour, mask = hit
+            out.append((label, lo + ((key & ~mask & 0xFFFFFFFF) >> colour), t))
+        return out
+
+    def receive(self, timeout=0.1):
+        """The output spikes that arrive within ``timeout`` s (at least one packet's
+        worth if any comes), as [(population, neuron, tick)]."""
+        out = []
+        end = time.monotonic() + timeout
+        while True:
+            left = end - time.monotonic()
+            if left <= 0:
+                return out
+            self.sock.settimeout(left)
+            try:
+                raw = self.sock.recv(2048)
+            except (socket.timeout, BlockingIOError):
+                return out
+            out += self._spikes(raw)
+            self.sock.settimeout(0)
+            try:
+                while True:
+                    out += self._spikes(self.sock.recv(2048))
+            except (BlockingIOError, socket.timeout):
+                return out
+
+    def __iter__(self):
+        while not self._stop.is_set():
+            yield from self.receive(0.1)
+
+    def on_spikes(self, callback):
+        """Call ``callback([(population, neuron, tick), ...])`` from a background
+        thread for every batch of output spikes until :meth:`close`."""
+        self._callbacks.append(callback)
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, daemon=True)
+            self._thread.start()
+
+    def _run(self):
+        while not self._stop.is_set():
+            batch = self.receive(0.05)
+            if batch:
+                for cb in self._callbacks:
+                    cb(batch)
+
+    def close(self):
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(1.0)
+        self.sock.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
