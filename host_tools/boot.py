@@ -50,8 +50,14 @@ def boot(host, timeout=30.0, progress=print):
             if x != 255:
                 return x, y, name, ver
         except ScpError:
+            if conn.refused:
+                raise ScpError(f"no board at {host}: nothing listens on UDP "
+                               f"{conn.sock.getpeername()[1]}") from None
             progress(f"booting {host} ...")
-            send_boot_image(host, spinn3_boot_image())
+            try:
+                send_boot_image(host, spinn3_boot_image())
+            except ConnectionRefusedError:
+                raise ScpError(f"no board at {host}: nothing listens on the boot port") from None
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             try:
@@ -59,6 +65,8 @@ def boot(host, timeout=30.0, progress=print):
                 if x != 255:
                     return x, y, name, ver
             except ScpError:
-                pass
+                if conn.refused:
+                    raise ScpError(f"no board at {host}: nothing listens on UDP "
+                                   f"{conn.sock.getpeername()[1]}") from None
             time.sleep(0.1)
     raise ScpError(f"board at {host} did not come up within {timeout:.0f} s")

@@ -9,7 +9,7 @@ import time
 import numpy as np
 
 from spinn_emu.cliutil import OneLineParser
-from spinn_emu.consts import VCPU_BASE, VCPU_SIZE
+from spinn_emu.consts import VCPU_BASE, VCPU_SIZE, Signal
 from spinn_emu.protocol.structs import VCPU_OFF_APP_ID, VCPU_OFF_APP_NAME
 
 from host_tools.board import BoardStartError, board
@@ -18,6 +18,7 @@ from host_tools.network import NetworkError
 from host_tools.transport import ScpConnection, ScpError
 
 APP_ID = 30
+LIVE_FILE = "spinn_host_live.json"      # the live endpoints `load` writes
 #: the router's 16 diagnostic counters as SARK sets them up (spinnman router_diagnostics)
 COUNTERS = ("local_multicast", "external_multicast", "local_p2p", "external_p2p",
             "local_nn", "external_nn", "local_fr", "external_fr", "dropped_multicast",
@@ -56,12 +57,10 @@ def cmd_info(args):
     return 0
 
 
-def _map(conn, path, args, run_ticks):
+def _map(conn, net, args, run_ticks):
     from host_tools.machine import discover, discover_machine
     from host_tools.mapping import map_network
-    from host_tools.netfile import load_network
     from spinn_emu.protocol import sdram_layout as L
-    net = load_network(path)
     machine = discover_machine(conn)
     infos = discover(conn)
     t0 = time.monotonic()
@@ -74,13 +73,22 @@ def _map(conn, path, args, run_ticks):
     return net, m
 
 
+def _network(path):
+    """The network file, read before any board is touched."""
+    from host_tools.netfile import load_network
+    return load_network(path)
+
+
 def cmd_run(args):
     from host_tools import application as app
     ticks = args.ms
+    if ticks < 1:
+        raise CliError(f"--ms {ticks}: the run needs at least 1 ms")
+    net = _network(args.network)
     with board(args.board, _progress) as host:
         _booted(host)
         with ScpConnection(host) as conn:
-            net, m = _map(conn, args.network, args, ticks)
+            net, m = _map(conn, net, args, ticks)
             n = app.load(conn, m, APP_ID, _progress)
             _progress(f"running {ticks} ms ({'real time' if args.realtime else 'fast'})")
             t0 = time.monotonic()
@@ -126,28 +134,80 @@ def cmd_run(args):
 def cmd_load(args):
     from host_tools import application as app
     from host_tools import controller as ctl
+    from host_tools.live import LiveEndpoints
+    net = _network(args.network)
     with board(args.board, _progress) as host:
         _booted(host)
         with ScpConnection(host) as conn:
-            net, m = _map(conn, args.network, args, args.ms or 0)
+            net, m = _map(conn, net, args, args.ms or 0)
             n = app.load(conn, m, APP_ID, _progress)
-            if m.gatherer is not None:
-                print(f"live output: IP tag {m.live_tag} on the Ethernet chip (set it with "
-                      f"`spinn_host --board {host} listen`)")
-            for s in m.slices:
-                if s.pop.model == "injector":
-                    (x, y), p = m.where(s)
-                    print(f"live input {s.pop.label}: core ({x},{y},{p}), key base "
-                          f"0x{m.keys[s.index][0]:08x}")
-            ctl.send_signal(conn, 4, APP_ID)                # SYNC0
-            print(f"started app {APP_ID} on {host}: {n} cores")
+            ep = LiveEndpoints.of(m)
+            ep.set_reverse_tags(conn)
+            ep.save(args.live)
+            for label, (port, _tag, size, (x, y, p)) in ep.injectors.items():
+                print(f"live input {label}: {size} ids, raw EIEIO to {host}:{port} "
+                      f"(core {x},{y},{p})")
+            if ep.outputs:
+                print(f"live output: {', '.join(sorted({o[0] for o in ep.outputs}))} "
+                      f"through IP tag {ep.live_tag} (spinn_host --board {host} listen)")
+            ctl.send_signal(conn, Signal.SIG_SYNC0, APP_ID)
+            print(f"started app {APP_ID} on {host}: {n} cores; endpoints in {args.live}")
             if not args.board:
                 # a private board lives only as long as this command: run it out
                 _progress("private board: running until --ms elapses or Ctrl-C")
-                try:
-                    time.sleep(args.ms / 1000.0 + 0.5 if args.ms else 1e9)
-                except KeyboardInterrupt:
-                    pass
+                time.sleep(args.ms / 1000.0 + 0.5 if args.ms else 1e9)
+    return 0
+
+
+def _endpoints(args):
+    from host_tools.live import LiveEndpoints
+    try:
+        return LiveEndpoints.load(args.live)
+    except (OSError, ValueError, KeyError) as e:
+        raise CliError(f"{args.live}: no live endpoints ({getattr(e, 'strerror', None) or e}); "
+                       "run `spinn_host load NET.toml` first") from None
+
+
+def cmd_inject(args):
+    from host_tools.live import LiveConnection
+    if not args.board:
+        raise CliError("inject needs --board HOST (the board running the loaded network)")
+    ep = _endpoints(args)
+    pop = args.pop or (next(iter(ep.injectors)) if len(ep.injectors) == 1 else None)
+    if pop not in ep.injectors:
+        raise CliError(f"--pop: choose one of {', '.join(ep.injectors) or 'no injectors'}")
+    with LiveConnection(args.board, ep, set_tags=False) as live:
+        if args.ids == ["-"]:
+            n = 0
+            for line in sys.stdin:
+                ids = [int(v) for v in line.split()]
+                if ids:
+                    live.send(pop, ids)
+                    n += len(ids)
+        else:
+            ids = [int(v) for v in args.ids]
+            live.send(pop, ids)
+            n = len(ids)
+    print(f"injected {n} spikes into {pop}")
+    return 0
+
+
+def cmd_listen(args):
+    from host_tools.live import LiveConnection
+    if not args.board:
+        raise CliError("listen needs --board HOST (the board running the loaded network)")
+    ep = _endpoints(args)
+    with LiveConnection(args.board, ep, set_tags=True) as live:
+        # only the output tag is re-pointed at us; the injectors' tags are set again too,
+        # which is harmless
+        end = time.monotonic() + args.seconds if args.seconds else None
+        try:
+            while end is None or time.monotonic() < end:
+                for label, nrn, t in live.receive(0.1):
+                    if args.pop is None or label == args.pop:
+                        print(f"{t} {label} {nrn}", flush=True)
+        except KeyboardInterrupt:
+            pass
     return 0
 
 
@@ -241,6 +301,20 @@ def main(argv=None):
     p = mapped("load", cmd_load, "map, load and start a network (runs until --ms or stop)")
     p.add_argument("--ms", type=int, default=0, help="run length (default: until stopped)")
     p.set_defaults(realtime=True)        # a loaded network runs as the board would: paced
+    p.add_argument("--live", metavar="FILE", default=LIVE_FILE,
+                   help=f"write the live endpoints here (default {LIVE_FILE})")
+    p = sub.add_parser("inject", help="send spikes to a live injector of a loaded network")
+    p.add_argument("ids", nargs="+", metavar="ID", help="neuron ids, or - to read lines of "
+                                                        "ids from stdin")
+    p.add_argument("--pop", help="the injector population (needed if there are several)")
+    p.add_argument("--live", metavar="FILE", default=LIVE_FILE)
+    p.set_defaults(fn=cmd_inject)
+    p = sub.add_parser("listen", help="print live output spikes as `tick population id`")
+    p.add_argument("--pop", help="only this population")
+    p.add_argument("--seconds", type=float, default=0, help="stop after this long "
+                                                            "(default: until Ctrl-C)")
+    p.add_argument("--live", metavar="FILE", default=LIVE_FILE)
+    p.set_defaults(fn=cmd_listen)
     sub.add_parser("ps", help="application cores: state, app id, name").set_defaults(fn=cmd_ps)
     p = sub.add_parser("iobuf", help="print a core's IOBUF")
     for c in ("x", "y", "p"):

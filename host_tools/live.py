@@ -15,10 +15,12 @@ output tag at it and gives every injector population a reverse IP tag (its
 Only UDP: the keys are decoded with what the mapping allocated, as sPyNNaker's
 live connections use its database.
 """
+import json
 import socket
 import struct
 import threading
 import time
+from dataclasses import dataclass, field
 
 from spinn_emu.protocol.eieio import decode_eieio
 from spinn_emu.protocol.errors import ProtocolError
@@ -30,40 +32,82 @@ FIRST_REVERSE_TAG = 2       # tags 2.. for injectors (tag 1: the live output)
 MAX_IDS_PER_PACKET = 127    # 16-bit ids in one EIEIO data packet (256-byte SDP limit)
 
 
+@dataclass
+class LiveEndpoints:
+    """What a live client needs of a loaded network (``spinn_host load`` writes it as
+    JSON): the output tag, each live output slice's key block and each injector's
+    reverse-IP-tag port, tag and core."""
+    live_tag: int = None
+    outputs: list = field(default_factory=list)    # [label, key, mask, colour bits, lo]
+    injectors: dict = field(default_factory=dict)  # label -> [port, tag, size, [x, y, p]]
+
+    @classmethod
+    def of(cls, mapping):
+        """The endpoints of ``mapping``; injectors without a port get one from
+        FIRST_PORT on."""
+        ep = cls(mapping.live_tag if mapping.gatherer is not None else None)
+        used = {p.port for p in mapping.network.populations if p.port}
+        nxt = FIRST_PORT
+        injectors = [s for s in mapping.slices if s.pop.model == "injector"]
+        for k, s in enumerate(injectors):
+            port = s.pop.port
+            if port is None:
+                while nxt in used:
+                    nxt += 1
+                port, nxt = nxt, nxt + 1
+            (x, y), p = mapping.where(s)
+            ep.injectors[s.pop.label] = [port, FIRST_REVERSE_TAG + k, s.pop.size, [x, y, p]]
+        for s in mapping.slices:
+            if s.pop.live_output:
+                key, mask, colour = mapping.keys[s.index]
+                ep.outputs.append([s.pop.label, key, mask, colour, s.lo])
+        return ep
+
+    def set_reverse_tags(self, conn):
+        """Point each injector's port at its core (then any UDP client can inject)."""
+        for port, tag, _size, (x, y, p) in self.injectors.values():
+            ctl.reverse_iptag_set(conn, tag, port, x, y, p)
+
+    def save(self, path):
+        with open(path, "w") as f:
+            json.dump({"live_tag": self.live_tag, "outputs": self.outputs,
+                       "injectors": self.injectors}, f, indent=1)
+
+    @classmethod
+    def load(cls, path):
+        with open(path) as f:
+            d = json.load(f)
+        return cls(d["live_tag"], d["outputs"], d["injectors"])
+
+
 class LiveConnection:
-    def __init__(self, host, mapping, conn=None, listen_host="127.0.0.1"):
+    def __init__(self, host, mapping, conn=None, listen_host="127.0.0.1", set_tags=True):
+        """``mapping``: a Mapping or its LiveEndpoints. With ``set_tags`` the output tag
+        is pointed at this connection's socket and the injectors' reverse tags are set
+        (over ``conn``, or a connection of its own)."""
         self.host = host
-        self.mapping = mapping
+        ep = mapping if isinstance(mapping, LiveEndpoints) else LiveEndpoints.of(mapping)
+        self.endpoints = ep
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind((listen_host, 0))
         self.sock.settimeout(0.1)
-        self.ports = {}                      # injector population -> board UDP port
-        self._decode = {}                    # key block -> (population, first neuron, colour)
-        own = conn is None
-        conn = conn or ScpConnection(host)
-        try:
-            if mapping.gatherer is not None:
-                ctl.iptag_set(conn, mapping.live_tag, listen_host, self.sock.getsockname()[1],
-                              strip=True)
-            used = {p.port for p in mapping.network.populations if p.port}
-            nxt = FIRST_PORT
-            for k, s in enumerate(s for s in mapping.slices if s.pop.model == "injector"):
-                port = s.pop.port
-                if port is None:
-                    while nxt in used:
-                        nxt += 1
-                    port, nxt = nxt, nxt + 1
-                (x, y), p = mapping.where(s)
-                ctl.reverse_iptag_set(conn, FIRST_REVERSE_TAG + k, port, x, y, p)
-                self.ports[s.pop.label] = port
-        finally:
-            if own:
-                conn.close()
-        for s in mapping.slices:
-            key, mask, colour = mapping.keys[s.index]
-            if s.pop.live_output:
-                self._decode[key & mask] = (s.pop.label, s.lo, colour, mask)
-        self._mask = next(iter(self._decode.values()))[3] if self._decode else 0
+        self.ports = {lab: v[0] for lab, v in ep.injectors.items()}
+        self._sizes = {lab: v[2] for lab, v in ep.injectors.items()}
+        if set_tags:
+            own = conn is None
+            conn = conn or ScpConnection(host)
+            try:
+                if ep.live_tag is not None:
+                    ctl.iptag_set(conn, ep.live_tag, listen_host, self.sock.getsockname()[1],
+                                  strip=True)
+                ep.set_reverse_tags(conn)
+            finally:
+                if own:
+                    conn.close()
+        # key block -> (population, first neuron, colour bits, mask)
+        self._decode = {key & mask: (lab, lo, colour, mask)
+                        for lab, key, mask, colour, lo in ep.outputs}
+        self._mask = ep.outputs[0][2] if ep.outputs else 0
         self._callbacks = []
         self._thread = None
         self._stop = threading.Event()
@@ -78,7 +122,7 @@ class LiveConnection:
             raise KeyError(f"{population!r} is not a live injector of this network "
                            f"(injectors: {', '.join(self.ports) or 'none'})")
         ids = [int(i) for i in ids]
-        size = self.mapping.network.population(population).size
+        size = self._sizes[population]
         bad = [i for i in ids if not 0 <= i < size]
         if bad:
             raise ValueError(f"{population}: neuron {bad[0]} outside 0..{size - 1}")

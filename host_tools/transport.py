@@ -37,6 +37,7 @@ class ScpConnection:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.connect((host, port))
         self.seq = 0
+        self.refused = False        # an ICMP "port unreachable" came back: no board there
 
     def close(self):
         self.sock.close()
@@ -71,8 +72,12 @@ class ScpConnection:
                 self.sock.settimeout(left)
                 try:
                     data_in = self.sock.recv(1024)
-                except (socket.timeout, ConnectionRefusedError):
+                except socket.timeout:
                     last = "timeout"
+                    break
+                except ConnectionRefusedError:       # ICMP port unreachable (loopback)
+                    self.refused = True
+                    last = "nothing listens on that UDP port"
                     break
                 try:
                     rep_msg = decode_udp(data_in)
