@@ -317,9 +317,6 @@ class Network:
                                            "times >= 0 (ms)")
             if p.model == "injector" and p.port is not None and not 1 <= p.port <= 65535:
                 raise NetworkError(f"{where}: port {p.port} is not a UDP port")
-            if p.live_output and p.model not in ("lif", "izk", "poisson"):
-                raise NetworkError(f"{where}: live_output needs a population that spikes "
-                                   "on the board (lif, izk, poisson)")
         for k, pr in enumerate(self.projections):
             where = f"projection[{k}] ({pr.name})"
             for end in ("pre", "post"):

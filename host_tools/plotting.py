@@ -7,7 +7,7 @@ written with :func:`save` (PNG, 150 dpi).  Later figures (V traces, spectra,
 arm trajectories, benchmark bars) are added here beside :func:`raster`.
 
 Spikes are given per population as ``(tick, neuron)`` pairs, neuron indices
-local to the population, as :mod:`host_tools.simple_net` returns them.
+local to the population (host_tools.application.spikes gives (neuron, time) rows).
 """
 from __future__ import annotations
 

@@ -14,14 +14,15 @@ import os
 import sys
 import time
 
-from spinn_emu.consts import CpuState
+from spinn_emu.consts import CpuState, Signal
 from spinn_emu.protocol import sdram_layout as L
 from host_tools import controller as ctl
 from host_tools import plotting
-from host_tools import simple_net as sn
+from host_tools import application as app
 from host_tools.board import private_emulator
 from host_tools.boot import boot
 from host_tools.machine import discover, discover_machine
+from host_tools.mapping import map_network
 from host_tools.transport import ScpConnection
 from lsm_app.reservoir import lsm_network
 
@@ -43,27 +44,29 @@ def main():
             chips = discover(conn)
             say(f"discovered {len(chips)} chips, {sum(c.n_cores for c in chips.values())} cores, "
                 f"{min(c.largest_sdram_block for c in chips.values())} bytes of SDRAM per chip")
-            pops, projs = lsm_network()
-            m = sn.map_network(pops, projs, discover_machine(conn), seed=1,
-                               pacing=L.PACING_FAST, run_ticks=TICKS)
-            n = sn.load(conn, m, APP, progress=say)
-            say(f"loaded {n} cores: {', '.join(f'{p.label} {p.size} {p.model}' for p in pops)}")
+            net = lsm_network(seed=1)
+            m = map_network(net, discover_machine(conn), pacing=L.PACING_FAST, run_ticks=TICKS)
+            say(f"mapped with host_tools.mapping: {len(m.slices)} cores, {m.n_synapses} synapses")
+            n = app.load(conn, m, APP, progress=say)
+            say(f"loaded {n} cores: "
+                f"{', '.join(f'{p.label} {p.size} {p.model}' for p in net.populations)}")
             t0 = time.monotonic()
-            sn.start(conn, APP)
+            ctl.send_signal(conn, Signal.SIG_SYNC0, APP)
             ctl.wait_for_state(conn, APP, CpuState.CPU_STATE_PAUSE, n, timeout=600)
             wall = time.monotonic() - t0
-            exc, inh = sn.spikes(conn, m, "exc"), sn.spikes(conn, m, "inh")
-            prov = sn.provenance(conn, m, "exc") + sn.provenance(conn, m, "inh")
+            exc, inh = ([(t, i) for i, t in app.spikes(conn, m, lab).tolist()]
+                        for lab in ("exc", "inh"))
+            prov = list(app.provenance(conn, m).values())
             ctl.stop_application(conn, APP)
-    ne, ni = m.pops["exc"].size, m.pops["inh"].size
+    ne, ni = net.population("exc").size, net.population("inh").size
     secs = TICKS / 1000
     say(f"ran {TICKS} ticks (1 ms each) in {wall:.1f} s of wall clock (fast pacing)")
     say(f"spikes: exc {len(exc)} ({len(exc) / ne / secs:.1f} Hz), "
         f"inh {len(inh)} ({len(inh) / ni / secs:.1f} Hz)")
-    say(f"synaptic events processed: {sum(p['n_pre_synaptic_events'] for p in prov)}, "
-        f"ring-buffer saturations: {sum(p['n_saturations'] for p in prov)}")
+    say(f"synaptic events processed: {sum(p.get('n_pre_synaptic_events', 0) for p in prov)}, "
+        f"ring-buffer saturations: {sum(p.get('n_saturations', 0) for p in prov)}")
     os.makedirs("out", exist_ok=True)
-    n_in = m.pops["inp"].size
+    n_in = net.population("inp").size
     title = (f"Thesis reservoir on the emulated SpiNN-3: {ne} exc + {ni} inh LIF, p = 0.05, "
              f"{n_in} Poisson inputs\n{TICKS} ticks of 1 ms, fast pacing, seed 1")
     plotting.save(plotting.raster([("exc", ne, exc), ("inh", ni, inh)], TICKS, title=title),

@@ -5,11 +5,11 @@ sources connected with p_in = 0.3 sqrt(200) / sqrt(N) at 3 nA; p = 0.05
 between every pair of reservoir sub-populations; excitatory weights
 normal(2.828 / sqrt(N), sd sqrt(1/N)), inhibitory 4x the excitatory mean
 (carried as magnitudes on the inhibitory synapse type); 1 ms delays.
-Weights are clipped at 0 so none changes sign (host_tools.simple_net).
+Drawn weights are clipped at 0 so none changes sign (host_tools.mapping.synapses).
 
 :func:`reservoir_spec` is the network as plain numbers (no project imports:
 lsm_app/reference.py builds the same network in NEST and Brian2 from it);
-:func:`lsm_network` turns it into host_tools.simple_net populations.
+:func:`lsm_network` turns it into a host_tools.network.Network.
 The readout, encoding and closed loop come with the lsm_app issue."""
 import math
 
@@ -29,16 +29,23 @@ def reservoir_spec(n=2000, rate_hz=50.0):
                 projections=projections, delay_ms=1.0, dt_ms=1.0)
 
 
-def lsm_network(n=2000, inputs="poisson", rate_hz=50.0, live_out=False):
-    from host_tools import simple_net as sn
+def lsm_network(n=2000, inputs="poisson", rate_hz=50.0, live_out=False, seed=1,
+                record=("spikes",)):
+    """The reservoir as a :class:`host_tools.network.Network` (Poisson inputs, or a
+    live injector in their place)."""
+    from host_tools.network import Distribution, FixedProbability, Network, Population, Projection
     spec = reservoir_spec(n, rate_hz)
     sizes = spec["sizes"]
-    pops = [sn.Population("exc", "lif", sizes["exc"], live_out=live_out),
-            sn.Population("inh", "lif", sizes["inh"], live_out=live_out)]
+    rec = {v: "all" for v in record}
+    pops = [Population("exc", "lif", sizes["exc"], record=dict(rec), live_output=live_out),
+            Population("inh", "lif", sizes["inh"], record=dict(rec), live_output=live_out)]
     if inputs == "poisson":
-        pops.insert(0, sn.Population("inp", "poisson", sizes["inp"], rate_hz=rate_hz))
+        pops.insert(0, Population("inp", "poisson", sizes["inp"], rate=rate_hz))
     else:
-        pops.insert(0, sn.Population("inp", "injector", sizes["inp"]))
-    projs = [sn.Projection(pre, post, p, w, sd, sn.EXC if r == "exc" else sn.INH)
+        pops.insert(0, Population("inp", "injector", sizes["inp"]))
+    projs = [Projection(pre, post, FixedProbability(p),
+                        Distribution("normal", {"mu": w, "sigma": sd}) if sd else w,
+                        delay=spec["delay_ms"],
+                        receptor="excitatory" if r == "exc" else "inhibitory")
              for pre, post, p, w, sd, r in spec["projections"]]
-    return pops, projs
+    return Network(pops, projs, seed=seed).validate()

@@ -38,13 +38,14 @@ import threading
 import time
 
 from spinn_emu.cliutil import OneLineParser
-from spinn_emu.consts import CpuState
+from spinn_emu.consts import CpuState, Signal
 from spinn_emu.protocol import sdram_layout as L
 from host_tools import controller as ctl
-from host_tools import simple_net as sn
+from host_tools import application as app
 from host_tools.board import private_emulator
 from host_tools.boot import spinn3_boot_image, version
 from host_tools.machine import discover_machine
+from host_tools.mapping import map_network
 from host_tools.transport import ScpConnection, ScpError, send_boot_image
 from lsm_app.reservoir import lsm_network
 
@@ -132,17 +133,17 @@ def _boot_time(host):
 
 
 def run_once(conn, machine, app_id, ticks):
-    pops, projs = lsm_network()
-    m = sn.map_network(pops, projs, machine, seed=1, pacing=L.PACING_FAST, run_ticks=ticks)
-    n = sn.load(conn, m, app_id)
+    net = lsm_network(seed=1)
+    m = map_network(net, machine, pacing=L.PACING_FAST, run_ticks=ticks)
+    n = app.load(conn, m, app_id)
     t0 = time.monotonic()
-    sn.start(conn, app_id)
+    ctl.send_signal(conn, Signal.SIG_SYNC0, app_id)
     # polled every 5 ms (the default 50 ms would add up to 25 us per tick at 2000 ticks)
     ctl.wait_for_state(conn, app_id, CpuState.CPU_STATE_PAUSE, n, timeout=600, poll=0.005)
     wall = time.monotonic() - t0
-    n_spikes = len(sn.spikes(conn, m, "exc")) + len(sn.spikes(conn, m, "inh"))
+    n_spikes = len(app.spikes(conn, m, "exc")) + len(app.spikes(conn, m, "inh"))
     ctl.stop_application(conn, app_id)
-    n_neurons = m.pops["exc"].size + m.pops["inh"].size
+    n_neurons = net.population("exc").size + net.population("inh").size
     return wall, n_spikes, n_spikes / n_neurons / (ticks / 1000)
 
 
@@ -174,7 +175,7 @@ def bench_emulator(workers, repeats, seconds, phases=False):
                 build_s=None, boot_s=boot_s, ready_after_last_packet_s=ready_s,
                 peak_rss_mb=rss.peak, spikes=sorted(spikes),
                 command=f"spinn_emu boot{f' --workers {workers}' if workers else ''} + "
-                        f"host_tools.simple_net, {ticks} ticks, fast pacing")
+                        f"host_tools.mapping, {ticks} ticks, fast pacing")
 
 
 # --- real time ----------------------------------------------------------------------------
@@ -247,7 +248,6 @@ def bench_real_time(seconds, rate_events, phases=False):
     the machine's own stalls (a 0.5 ms sleep that wakes more than 1 ms late)."""
     import socket
     import struct
-    from spinn_emu.consts import ScpCmd
     from spinn_emu.protocol.eieio import decode_eieio
     ticks = int(seconds * 1000)
     rx_port = 23456
@@ -259,21 +259,19 @@ def bench_real_time(seconds, rate_events, phases=False):
         if debug is None:
             os.environ.pop("SPINN_EMU_DEBUG")
         with _booted(host) as conn:
-            pops, projs = lsm_network(inputs="injector", live_out=True)
-            m = sn.map_network(pops, projs, discover_machine(conn), seed=9,
-                               pacing=L.PACING_REAL_TIME, run_ticks=ticks)
+            m = map_network(lsm_network(inputs="injector", live_out=True, seed=9),
+                            discover_machine(conn), pacing=L.PACING_REAL_TIME, run_ticks=ticks)
             out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             out.bind(("127.0.0.1", 0))
             out.setblocking(False)
             ctl.iptag_set(conn, m.live_tag, "127.0.0.1", out.getsockname()[1], strip=True)
-            n = sn.load(conn, m, 60)
-            (x, y), p = next((s.chip, s.core) for s in m.slices if s.pop.model == "injector")
-            conn.call(0, 0, 0, ScpCmd.CMD_IPTAG, (1 << 29) | (1 << 28) | (1 << 16) | (1 << 13)
-                      | (p << 8) | 2, (x << 24) | (y << 16) | rx_port, 0, n_args=1)
+            n = app.load(conn, m, 60)
+            (x, y), p = next(m.where(s) for s in m.slices if s.pop.model == "injector")
+            ctl.reverse_iptag_set(conn, 2, rx_port, x, y, p)
             probe = subprocess.Popen([sys.executable, "-c", _PROBE, str(seconds + 1)],
                                      stdout=subprocess.PIPE, text=True)
             sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            sn.start(conn, 60)
+            ctl.send_signal(conn, Signal.SIG_SYNC0, 60)
             t0 = time.monotonic()
             period = 0.01
             per_packet = max(1, int(rate_events * period))
@@ -304,7 +302,8 @@ def bench_real_time(seconds, rate_events, phases=False):
                     received += len(msg.keys)
                     last_tick.setdefault(msg.payload_prefix, time.monotonic())
             ctl.wait_for_state(conn, 60, CpuState.CPU_STATE_PAUSE, n - 2, timeout=120)
-            prov = sn.provenance(conn, m, "exc") + sn.provenance(conn, m, "inh")
+            prov = [q for lab, q in app.provenance(conn, m).items()
+                    if lab.startswith(("exc", "inh"))]
             ctl.stop_application(conn, 60)
             summary, _, gap_list = probe.communicate(timeout=30)[0].partition("\n")
             n_gaps, gap_s, gap_max = summary.split()
@@ -349,29 +348,27 @@ def bench_live_io(rates, seconds, n_ids=4000, per_packet=100):
 
     import numpy as np
 
-    from host_tools.simple_net import Population
-    from spinn_emu.consts import ScpCmd
+    from host_tools.network import Network, Population
     rx_port = 23457
     total = sum(1 for _ in rates) * (seconds + 1.0) + 1.0
     out_rows = []
     with private_emulator(progress=say) as host:
         with _booted(host) as conn:
-            pops = [Population("inj", "injector", n_ids, live_out=True, record=())]
-            m = sn.map_network(pops, [], discover_machine(conn), seed=3,
-                               pacing=L.PACING_REAL_TIME, run_ticks=int(1000 * total))
+            net = Network([Population("inj", "injector", n_ids, live_output=True)], seed=3)
+            m = map_network(net, discover_machine(conn), pacing=L.PACING_REAL_TIME,
+                            run_ticks=int(1000 * total))
             out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             out.bind(("127.0.0.1", 0))
             out.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
             out.setblocking(False)
             ctl.iptag_set(conn, m.live_tag, "127.0.0.1", out.getsockname()[1], strip=True)
-            sn.load(conn, m, 61)
-            (x, y), p = next((s.chip, s.core) for s in m.slices if s.pop.model == "injector")
-            conn.call(0, 0, 0, ScpCmd.CMD_IPTAG, (1 << 29) | (1 << 28) | (1 << 16) | (1 << 13)
-                      | (p << 8) | 3, (x << 24) | (y << 16) | rx_port, 0, n_args=1)
+            app.load(conn, m, 61)
+            (x, y), p = next(m.where(s) for s in m.slices if s.pop.model == "injector")
+            ctl.reverse_iptag_set(conn, 3, rx_port, x, y, p)
             sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            sn.start(conn, 61)
+            ctl.send_signal(conn, Signal.SIG_SYNC0, 61)
             time.sleep(0.5)
-            base = next(s.key for s in m.slices if s.pop.model == "injector")
+            base = next(m.keys[s.index][0] for s in m.slices if s.pop.model == "injector")
             for rate in rates:
                 last_sent = np.zeros(n_ids)
                 lat = []

@@ -3,11 +3,12 @@ bit-identical spikes whatever the process scheduling, and whether paced in
 real time or run fast."""
 import pytest
 
-from spinn_emu.consts import CpuState
+from spinn_emu.consts import CpuState, Signal
 from spinn_emu.protocol import sdram_layout as L
 from host_tools import controller as ctl
-from host_tools import simple_net as sn
+from host_tools import application as app
 from host_tools.machine import discover_machine
+from host_tools.mapping import map_network
 from host_tools.transport import ScpConnection
 from lsm_app.reservoir import lsm_network
 
@@ -16,14 +17,13 @@ TICKS = 300
 
 
 def run(host, app_id, pacing):
-    pops, projs = lsm_network()
     with ScpConnection(host) as conn:
-        m = sn.map_network(pops, projs, discover_machine(conn), seed=5, pacing=pacing,
-                           run_ticks=TICKS)
-        n = sn.load(conn, m, app_id)
-        sn.start(conn, app_id)
+        m = map_network(lsm_network(seed=5), discover_machine(conn), pacing=pacing,
+                        run_ticks=TICKS)
+        n = app.load(conn, m, app_id)
+        ctl.send_signal(conn, Signal.SIG_SYNC0, app_id)
         ctl.wait_for_state(conn, app_id, CpuState.CPU_STATE_PAUSE, n, timeout=300)
-        out = sn.spikes(conn, m, "exc"), sn.spikes(conn, m, "inh")
+        out = app.spikes(conn, m, "exc").tolist(), app.spikes(conn, m, "inh").tolist()
         ctl.stop_application(conn, app_id)
     return out
 

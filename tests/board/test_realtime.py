@@ -7,13 +7,14 @@ import time
 
 import pytest
 
-from spinn_emu.consts import CpuState
+from spinn_emu.consts import CpuState, Signal
 from spinn_emu.protocol import sdram_layout as L
 from spinn_emu.protocol.eieio import EieioData, EieioType, decode_eieio, encode_eieio_data
 from spinn_emu.protocol.sdp import SdpMessage, encode_udp
 from host_tools import controller as ctl
-from host_tools import simple_net as sn
+from host_tools import application as app
 from host_tools.machine import discover_machine
+from host_tools.mapping import map_network
 from host_tools.transport import ScpConnection
 from lsm_app.reservoir import lsm_network
 
@@ -34,26 +35,26 @@ APP = 80
 @pytest.mark.xfail(strict=False, reason=REAL_TIME_BLOCKED)
 def test_lsm_sized_network_in_real_time_with_live_io(booted_board):
     host = booted_board.host
-    pops, projs = lsm_network(inputs="injector", live_out=True)
     with ScpConnection(host) as conn:
-        m = sn.map_network(pops, projs, discover_machine(conn), seed=9,
-                           pacing=L.PACING_REAL_TIME, run_ticks=TICKS)
+        m = map_network(lsm_network(inputs="injector", live_out=True, seed=9),
+                        discover_machine(conn), pacing=L.PACING_REAL_TIME, run_ticks=TICKS)
     inj = next(s for s in m.slices if s.pop.model == "injector")
+    (ix, iy), ip = m.where(inj)
     out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     out.bind(("127.0.0.1", 0))
     out.setblocking(False)
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     with ScpConnection(host) as conn:
         ctl.iptag_set(conn, m.live_tag, "127.0.0.1", out.getsockname()[1], strip=True)
-        n = sn.load(conn, m, APP)
-        sn.start(conn, APP)
+        n = app.load(conn, m, APP)
+        ctl.send_signal(conn, Signal.SIG_SYNC0, APP)
         t0 = time.monotonic()
         received, sent, i = 0, 0, 0
         while time.monotonic() - t0 < TICKS / 1000 + 1.0:
             ids = tuple((i + k) % 10 for k in range(3))
             pkt = encode_eieio_data(EieioData(EieioType.KEY_16_BIT, ids))
-            sender.sendto(encode_udp(SdpMessage(0x07, 0, (1 << 5) | inj.core, 0, inj.chip[0],
-                                                inj.chip[1], 0, 0, pkt)), (host, 17893))
+            sender.sendto(encode_udp(SdpMessage(0x07, 0, (1 << 5) | ip, 0, ix, iy, 0, 0, pkt)),
+                          (host, 17893))
             sent += len(ids)
             i += 1
             end = time.monotonic() + 0.01
@@ -64,7 +65,8 @@ def test_lsm_sized_network_in_real_time_with_live_io(booted_board):
                 except BlockingIOError:
                     time.sleep(0.001)
         ctl.wait_for_state(conn, APP, CpuState.CPU_STATE_PAUSE, n - 2, timeout=120)
-        prov = sn.provenance(conn, m, "exc") + sn.provenance(conn, m, "inh")
+        prov = [q for lab, q in app.provenance(conn, m).items()
+                if lab.startswith(("exc", "inh"))]
         ctl.stop_application(conn, APP)
     overruns = max(p["timer_tic_has_overrun"] for p in prov)
     ticks = max(p["ticks_run"] for p in prov)

@@ -32,7 +32,8 @@ from spinn_emu.protocol.eieio import EieioData, EieioType, encode_eieio_data
 from spinn_emu.protocol.scp import alloc_arg1
 from spinn_emu.protocol.sdp import SdpMessage, encode_udp
 from host_tools import controller as ctl
-from host_tools import simple_net as sn
+from host_tools import application as app
+from host_tools.mapping import map_network
 from host_tools.loader import load_regions, population_regions
 from host_tools.machine import chip_info, discover, discover_machine
 from host_tools.transport import ScpConnection, ScpError
@@ -68,15 +69,15 @@ def _states(conn, chips):
 
 def _network(machine, pacing, run_ticks):
     from lsm_app.reservoir import lsm_network
-    pops, projs = lsm_network(n=1000, rate_hz=50.0)
-    return sn.map_network(pops, projs, machine, seed=3, pacing=pacing, run_ticks=run_ticks)
+    return map_network(lsm_network(n=1000, rate_hz=50.0, seed=3), machine, pacing=pacing,
+                       run_ticks=run_ticks)
 
 
 def _run_to_end(conn, m):
-    n = sn.load(conn, m, APP)
-    sn.start(conn, APP)
+    n = app.load(conn, m, APP)
+    ctl.send_signal(conn, Signal.SIG_SYNC0, APP)
     ctl.wait_for_state(conn, APP, CpuState.CPU_STATE_PAUSE, n, timeout=60)
-    spikes = {lab: sn.spikes(conn, m, lab) for lab in ("exc", "inh")}
+    spikes = {lab: app.spikes(conn, m, lab).tolist() for lab in ("exc", "inh")}
     ctl.stop_application(conn, APP)
     return spikes
 
@@ -106,15 +107,15 @@ def test_stop_at_random_moments_leaves_clean_cores(fresh_board):
         free0 = {c: (i.largest_sdram_block, i.largest_rtr_block) for c, i in discover(conn).items()}
         machine = discover_machine(conn)
         ref = _network(machine, L.PACING_FAST, 300)
-        assert len({s.chip for s in ref.slices}) == 4
+        assert len({ref.where(s)[0] for s in ref.slices}) == 4
         before = _run_to_end(conn, ref)
         _check_clean(conn, chips, free0, "after the reference run")
         forever = {p: _network(machine, p, 0) for p in (L.PACING_FAST, L.PACING_REAL_TIME)}
         for i in range(20):
             pacing = (L.PACING_FAST, L.PACING_REAL_TIME)[i % 2]
             m = forever[pacing]
-            n = sn.load(conn, m, APP)
-            sn.start(conn, APP)
+            n = app.load(conn, m, APP)
+            ctl.send_signal(conn, Signal.SIG_SYNC0, APP)
             ctl.wait_for_state(conn, APP, CpuState.CPU_STATE_RUN, n, timeout=10)
             time.sleep(rng.uniform(0.0, 0.6))
             ctl.stop_application(conn, APP)

@@ -9,7 +9,9 @@ from spinn_emu.protocol import sdram_layout as L
 from spinn_emu.protocol.scp import ScpRequest, encode_request
 from spinn_emu.protocol.sdp import SdpMessage
 from host_tools import controller as ctl
-from host_tools import simple_net as sn
+from host_tools import application as app
+from host_tools.mapping import map_network
+from host_tools.network import FixedProbability, Network, Population, Projection
 from host_tools.machine import discover_machine
 from host_tools.transport import ScpConnection
 
@@ -19,26 +21,28 @@ CMD_RUNTIME = 7          # FEC SDP_RUNNING_MESSAGE_CODES.SDP_NEW_RUNTIME_ID_CODE
 
 
 def test_pause_new_runtime_and_resume(booted_board):
-    pops = [sn.Population("src", "poisson", 20, rate_hz=100.0),
-            sn.Population("dst", "lif", 50, record=("spikes", "v"))]
-    projs = [sn.Projection("src", "dst", 0.5, 2.0)]
+    net = Network([Population("src", "poisson", 20, rate=100.0),
+                   Population("dst", "lif", 50, record={"spikes": "all", "v": "all"})],
+                  [Projection("src", "dst", FixedProbability(0.5), 2.0)], seed=2)
+
+    def spikes():
+        return [(t, i) for i, t in app.spikes(conn, m, "dst").tolist()]
     with ScpConnection(booted_board.host) as conn:
-        m = sn.map_network(pops, projs, discover_machine(conn), seed=2, pacing=L.PACING_FAST,
-                           run_ticks=100)
-        n = sn.load(conn, m, APP)
-        sn.start(conn, APP)
+        m = map_network(net, discover_machine(conn), pacing=L.PACING_FAST, run_ticks=100)
+        n = app.load(conn, m, APP)
+        ctl.send_signal(conn, Signal.SIG_SYNC0, APP)
         ctl.wait_for_state(conn, APP, CpuState.CPU_STATE_PAUSE, n, timeout=60)
-        first = sn.spikes(conn, m, "dst")
+        first = spikes()
         assert first and max(t for t, _ in first) < 100
         for s in m.slices:             # new runtime to every core, on its SDP port 3
             req = encode_request(ScpRequest(CMD_RUNTIME, 1, 150, 0, 100, b"\0\0\0\0"))
-            conn.send_sdp(SdpMessage(0x07, 0, (3 << 5) | s.core, 0xFF, s.chip[0], s.chip[1],
-                                     0, 0, req))
+            (x, y), p = m.where(s)
+            conn.send_sdp(SdpMessage(0x07, 0, (3 << 5) | p, 0xFF, x, y, 0, 0, req))
         ctl.wait_for_state(conn, APP, CpuState.CPU_STATE_SYNC1, n)
         ctl.send_signal(conn, Signal.SIG_SYNC1, APP)
         ctl.wait_for_state(conn, APP, CpuState.CPU_STATE_PAUSE, n, timeout=60)
-        both = sn.spikes(conn, m, "dst")
-        prov = sn.provenance(conn, m, "dst")
+        both = spikes()
+        prov = [q for lab, q in app.provenance(conn, m).items() if lab.startswith("dst")]
         ctl.stop_application(conn, APP)
     assert both[:len(first)] == first                    # the first run's record is kept
     later = [t for t, _ in both[len(first):]]
