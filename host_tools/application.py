@@ -1,6 +1,6 @@
 """Load, run and read back a :class:`host_tools.mapping.Mapping`, over SCP only
-(what FEC does after mapping: write regions and routes, load the images by
-flood fill, START, SYNC0, wait, extract).
+(what FEC does after mapping: write regions and routes, load each kernel's
+image on its cores by one NN flood fill, START, SYNC0, wait, extract).
 
 * :func:`load` -- regions, routing tables and kernels; the cores wait in SYNC0;
 * :func:`run` -- SYNC0 and wait for the cores to pause at the run's end;
@@ -58,7 +58,7 @@ def load(conn, mapping, app_id, progress=lambda text: None):
         kernels.setdefault("gatherer", {}).setdefault(chip, []).append(p)
     total = 0
     for kernel, targets in kernels.items():
-        ctl.load_application(conn, targets, build_image(kernel), app_id)
+        ctl.flood_fill_application(conn, targets, build_image(kernel), app_id)
         total += sum(len(v) for v in targets.values())
     ctl.wait_for_state(conn, app_id, CpuState.CPU_STATE_WAIT, total)
     ctl.send_signal(conn, Signal.SIG_START, app_id)

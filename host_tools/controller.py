@@ -6,7 +6,9 @@ Argument packing uses the codecs of :mod:`spinn_emu.protocol.scp`
 import time
 
 from spinn_emu.consts import (ALLOC_TAG_RETRY, SDRAM_SYS, SV_BASE, VCPU_BASE, VCPU_SIZE,
-                              AllocOp, CpuState, IptagOp, RtrOp, ScpCmd, ScpRc, Signal)
+                              AllocOp, CpuState, IptagOp, NnCmd, RtrOp, ScpCmd, ScpRc,
+                              Signal)
+from spinn_emu.protocol.nn import region_for_chip
 from spinn_emu.protocol.aplx import build_image
 from spinn_emu.protocol.scp import (alloc_arg1, id_op_mask, iptag_arg1, rtr_arg1, signal_word)
 from spinn_emu.protocol.structs import (VCPU_OFF_CPU_STATE, VCPU_OFF_IOBUF, RouterEntry,
@@ -53,6 +55,34 @@ def load_application(conn, targets, image, app_id, wait=True):
             mask |= 1 << p
         conn.write(x, y, SDRAM_SYS, image)
         conn.call(x, y, 0, ScpCmd.CMD_AR, id_op_mask(app_id, 1 if wait else 0, mask))
+
+
+_ff_ids = iter(range(1 << 30))
+
+
+def flood_fill_application(conn, targets, image, app_id, wait=True):
+    """Load ``image`` on ``targets`` ({(x, y): cores}) by NN flood fill, as rig's
+    load_application does (protocols §3.4.9): FFS, one FFCS per chip (its region at
+    level 3 and its cores), the FFD blocks to every chip's sv->sdram_sys, FFE; each
+    selected chip then starts the image on its cores (in WAIT if ``wait``)."""
+    pid = next(_ff_ids) % 127 + 1
+    blocks = [image[i:i + 256] for i in range(0, len(image), 256)]
+    fwd_retry = (0x3F << 8) | 0x18
+    conn.call(255, 255, 0, ScpCmd.CMD_NNP, (NnCmd.NN_CMD_FFS << 24) | (pid << 16)
+              | (len(blocks) << 8), 0, 0x80000000 | fwd_retry)
+    for (x, y), cores in sorted(targets.items()):
+        mask = 0
+        for p in cores:
+            mask |= 1 << p
+        conn.call(255, 255, 0, ScpCmd.CMD_NNP, (NnCmd.NN_CMD_FFCS << 24) | mask,
+                  region_for_chip(x, y, 3), fwd_retry)
+    base = conn.read_word(255, 255, SV_BASE + sv_offset("sdram_sys"))
+    for b, data in enumerate(blocks):
+        data = bytes(data) + bytes(-len(data) % 4)
+        conn.call(255, 255, 0, ScpCmd.CMD_FFD, (0x3F << 24) | (0x18 << 16) | pid,
+                  (b << 16) | ((len(data) // 4 - 1) << 8), base + 256 * b, data)
+    conn.call(255, 255, 0, ScpCmd.CMD_NNP, (NnCmd.NN_CMD_FFE << 24) | pid,
+              (app_id << 24) | ((1 if wait else 0) << 18), fwd_retry)
 
 
 def run_to_pause(conn, apps, app_id, timeout=30.0):
