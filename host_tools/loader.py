@@ -27,7 +27,8 @@ def load_regions(conn, x, y, p, app_id, regions):
 def population_regions(model, neurons, *, base_key, sources=(), shifts=(5, 5),
                        record=("spikes",), run_ticks=0, pacing=None, timer_period_us=1000,
                        time_scale_factor=1, max_delay_slots=16, record_space=1 << 20,
-                       n_colour_bits=4, synaptic_data=None, record_ids=None):
+                       n_colour_bits=4, synaptic_data=None, record_ids=None,
+                       incoming_spike_buffer_size=256):
     """Regions of a lif / izk core: ``neurons`` are PyNN parameter dicts,
     ``sources`` the :class:`SynapticSource` entries of its master population
     table (or ``synaptic_data``: its (POPULATION_TABLE, SYNAPTIC_MATRIX) bytes, made
@@ -50,7 +51,8 @@ def population_regions(model, neurons, *, base_key, sources=(), shifts=(5, 5),
                                            n_colour_bits),
         R.NEURON_PARAMS: build(neurons),
         R.CURRENT_SOURCE_PARAMS: L.build_current_source_params(),
-        R.SYNAPSE_PARAMS: L.build_synapse_params(shifts, max_delay_slots),
+        R.SYNAPSE_PARAMS: L.build_synapse_params(
+            shifts, max_delay_slots, incoming_spike_buffer_size=incoming_spike_buffer_size),
         R.NEURON_RECORDING: L.build_neuron_recording(n, rates, model=model,
                                                      neurons=record_ids),
         R.PROVENANCE_DATA: L.NEURON_PROVENANCE_SIZE,

@@ -39,7 +39,7 @@ class NetworkFileError(ValueError):
 
 
 _POP_KEYS = {"label", "model", "size", "params", "initial", "rate", "spike_times", "record",
-             "live_output", "port"}
+             "live_output", "port", "incoming_spike_buffer_size"}
 _PROJ_KEYS = {"pre", "post", "connector", "weight", "delay", "receptor", "label"}
 
 
@@ -98,7 +98,8 @@ def parse_network(doc, name="<network>"):
                 record=_record(p.get("record", {}), f"{where}.record", fail),
                 live_output=_typed(p.get("live_output", False), bool, f"{where}.live_output",
                                    fail),
-                port=p.get("port")))
+                port=p.get("port"),
+                incoming_spike_buffer_size=p.get("incoming_spike_buffer_size", 256)))
         except NetworkError as e:
             fail(where, str(e))
     for k, pr in enumerate(doc.get("projection", [])):

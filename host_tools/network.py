@@ -196,21 +196,27 @@ def _drop_self(i, j, drop):
 
 
 def _fixed_number(n, n_from, n_to, rng, no_self, replace, what):
-    """For each of n_from, n distinct (or not) of n_to -> (from idx, to idx)."""
+    """For each of n_from, n distinct (or not) of n_to -> (from idx, to idx), sorted.
+    Without replacement each row takes the n smallest of as many uniform draws as
+    there are candidates (a uniform random n-subset), a block of rows at a time."""
     avail = n_to - (1 if no_self else 0)
     if n < 0 or (not replace and n > avail):
         raise NetworkError(f"{what}: n = {n} but only {avail} neurons to choose from")
     f = np.repeat(np.arange(n_from, dtype=np.int64), n)
-    t = np.empty(n_from * n, np.int64)
-    for a in range(n_from):
+    t = np.empty((n_from, n), np.int64)
+    rows = max(1, (1 << 22) // max(avail, 1))           # ~32 MB of draws per block
+    for a in range(0, n_from, rows):
+        b = min(n_from, a + rows)
         if replace:
-            c = rng.integers(0, avail, n)
+            c = rng.integers(0, avail, (b - a, n))
+        elif n == 0:
+            c = np.zeros((b - a, 0), np.int64)
         else:
-            c = rng.choice(avail, n, replace=False)
+            c = np.argpartition(rng.random((b - a, avail)), n - 1, axis=1)[:, :n]
         if no_self:
-            c = c + (c >= a)             # skip a itself
-        t[a * n:(a + 1) * n] = np.sort(c)
-    return f, t
+            c = c + (c >= np.arange(a, b)[:, None])   # skip the neuron itself
+        t[a:b] = np.sort(c, axis=1)
+    return f, t.reshape(-1)
 
 
 CONNECTORS = {"all_to_all": AllToAll, "one_to_one": OneToOne,
@@ -232,6 +238,7 @@ class Population:
     record: dict = field(default_factory=dict)       # variable -> "all" or neuron ids
     live_output: bool = False                        # its spikes go to the live gatherer
     port: int = None                                 # injector: UDP port (reverse IP tag)
+    incoming_spike_buffer_size: int = 256            # lif / izk: sPyNNaker's, per core
 
     def recorded(self, var):
         """Neuron ids recorded for ``var`` (sorted), or an empty array."""
@@ -315,6 +322,9 @@ class Network:
                             and t >= 0 for t in ts):
                         raise NetworkError(f"{where}: spike_times[{i}] must be a list of "
                                            "times >= 0 (ms)")
+            if not isinstance(p.incoming_spike_buffer_size, int) or not (
+                    1 <= p.incoming_spike_buffer_size <= 1 << 16):
+                raise NetworkError(f"{where}: incoming_spike_buffer_size must be 1..65536")
             if p.model == "injector" and p.port is not None and not 1 <= p.port <= 65535:
                 raise NetworkError(f"{where}: port {p.port} is not a UDP port")
         for k, pr in enumerate(self.projections):

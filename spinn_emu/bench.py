@@ -1,31 +1,35 @@
 """``make bench``: the emulated board against NEST and Brian2 on the thesis network.
 
-In one invocation on one machine, each configuration ``--repeats`` times:
+In one invocation on one machine:
 
 1. the thesis reservoir (lsm_app.reservoir: 10 Poisson inputs, 1600 + 400 LIF,
    p = 0.05, 1 ms delays), ``--seconds`` of biological time at dt 1 ms, built the
-   same way in each simulator: the emulator in fast pacing with its default
-   workers and with ``--workers 4`` (loaded over UDP by host_tools, timed from
+   same way in each simulator, ``--repeats`` times each: the emulator in fast
+   pacing with each of ``--workers`` (loaded over UDP by host_tools, timed from
    SYNC0 to the cores' PAUSE); NEST 3.10 with 1 and 2 threads; Brian2 2.9 runtime
    (cython) and cpp_standalone (run and build time apart). Reported: wall seconds
    per biological second (median, min-max), each as a ratio to the emulator with
    its default workers, and each simulator's mean rate (the same work is done;
-   the reference simulators use floating point, the board s16.15);
+   the reference simulators use floating point, the board s16.15). The
+   reference simulators run in the bench venv (``--ref-python``, made by ``make
+   bench``; ``make test`` never installs them) through ``python -m
+   lsm_app.reference``; Brian2's cython target compiles on its first run: one
+   untimed warm-up run comes first;
 2. the emulator's peak resident memory (all its processes) while it runs the
-   network, and its boot time (first boot packet to VER answering ready).
+   network, and its boot time (first boot packet to VER answering ready);
+3. real time: ``--real-time`` seconds of the reservoir paced at 1 ms per tick with
+   live input (raw EIEIO from a plain socket, 1,000 events/s) and live output,
+   overruns counted as sPyNNaker does (provenance) and matched to the stalls an
+   independent probe process saw in the same run, and the lateness of each tick
+   as the output client sees it;
+4. live I/O: ``--live-io`` rates of injected events straight to the gatherer,
+   zero loss checked by counting, latency p50/p99;
+5. scale: the Sharp et al. 2012 family (``--sharp`` sizes, 400 synapses per
+   neuron: 4 M at 10,000) in real time for ``--sharp-seconds`` each;
+6. load time: examples/lsm.toml from the file to SYNC0.
 
-The reference simulators run in the bench venv (``--ref-python``, made by ``make
-bench``; ``make test`` never installs them) through ``python -m lsm_app.reference``.
-Brian2's cython target compiles on its first run: one untimed warm-up run comes
-first. 3. real time: ``--real-time`` seconds (default 60) of the reservoir paced at 1 ms per
-   tick with live input (raw EIEIO from a plain socket, 1,000 events/s) and live
-   output, overruns counted as sPyNNaker does (provenance), the lateness of each
-   tick as the output client sees it, and the machine's own stalls from an
-   independent probe process in the same run.
-
-Results go to docs/benchmarks.md (regenerated, with the machine and the
-exact commands) and as one JSON line on stdout. Not yet measured here (issue 7):
-the Sharp et al. 2012 scale benchmark, live I/O throughput and latency.
+Results go to docs/benchmarks.md (regenerated, with the machine and the exact
+commands) and as one JSON line on stdout.
 """
 import bisect
 import json
@@ -436,6 +440,96 @@ def bench_reference(python, args, repeats, seconds, warm_up=False):
 
 # --- report ------------------------------------------------------------------------------
 
+# --- scale: Sharp et al. 2012 -------------------------------------------------------------
+
+def sharp2012_network(n, fan_in=400, seed=1, spike_buffer=4096):
+    """The family of Sharp et al. 2012's SpiNNaker benchmark (10,000 Izhikevich
+    neurons, 80 % regular spiking / 20 % fast spiking, ~4 M synapses): ``n`` neurons,
+    each receiving ``fan_in`` synapses from distinct neurons (80 % from RS, 20 % from
+    FS), so n = 10,000 gives 4 M; Izhikevich 2003's cells (RS a 0.02 b 0.2 c -65 d 8;
+    FS a 0.1 b 0.2 c -65 d 2) and weights (excitatory uniform(0, 0.5), inhibitory
+    uniform(0, 1) as voltage jumps), divided by the 5 ms of the exponential synapses
+    that carry them here; the thalamic noise of the original as 100 Poisson sources at
+    100 Hz, 5 onto each neuron at 2 nA. 1 ms delays. The neuron cores' input spike
+    buffer holds ``spike_buffer`` spikes (sPyNNaker's incoming_spike_buffer_size; its
+    default 256 is too small for ~200 spikes a tick arriving on every core at once, as
+    the emulator delivers a tick's packets in one burst)."""
+    from host_tools.network import (Distribution, FixedNumberPre, Network, Population,
+                                    Projection)
+    ne = int(0.8 * n)
+    fe = int(0.8 * fan_in)
+    pops = [Population("noise", "poisson", 100, rate=100.0),
+            Population("rs", "izk", ne, params=dict(a=0.02, b=0.2, c=-65.0, d=8.0),
+                       record={"spikes": "all"}, incoming_spike_buffer_size=spike_buffer),
+            Population("fs", "izk", n - ne, params=dict(a=0.1, b=0.2, c=-65.0, d=2.0),
+                       record={"spikes": "all"}, incoming_spike_buffer_size=spike_buffer)]
+    projs = []
+    for post in ("rs", "fs"):
+        projs += [Projection("noise", post, FixedNumberPre(5), 2.0),
+                  Projection("rs", post, FixedNumberPre(fe),
+                             Distribution("uniform", {"low": 0.0, "high": 0.1})),
+                  Projection("fs", post, FixedNumberPre(fan_in - fe),
+                             Distribution("uniform", {"low": 0.0, "high": 0.2}),
+                             receptor="inhibitory")]
+    return Network(pops, projs, seed=seed).validate()
+
+
+def bench_sharp(sizes, seconds):
+    """Each size of the Sharp 2012 family paced in real time for ``seconds``: overrun
+    ticks (provenance, worst core), mean rates, synapses, map and load time."""
+    out = []
+    ticks = int(seconds * 1000)
+    with private_emulator(progress=say) as host:
+        with _booted(host) as conn:
+            machine = discover_machine(conn)
+            for k, n in enumerate(sizes):
+                net = sharp2012_network(n)
+                t0 = time.monotonic()
+                m = map_network(net, machine, pacing=L.PACING_REAL_TIME, run_ticks=ticks)
+                t_map = time.monotonic() - t0
+                cores = app.load(conn, m, 70 + k)
+                t_load = time.monotonic() - t0 - t_map
+                ctl.send_signal(conn, Signal.SIG_SYNC0, 70 + k)
+                ctl.wait_for_state(conn, 70 + k, CpuState.CPU_STATE_PAUSE, cores,
+                                   timeout=seconds * 20 + 60)
+                rates = {lab: len(app.spikes(conn, m, lab)) / net.population(lab).size / seconds
+                         for lab in ("rs", "fs")}
+                prov = [q for lab, q in app.provenance(conn, m).items()
+                        if lab.startswith(("rs", "fs"))]
+                ctl.stop_application(conn, 70 + k)
+                over = max(q["timer_tic_has_overrun"] for q in prov)
+                lost = sum(q.get("n_buffer_overflows", 0) for q in prov)
+                row = dict(n=n, synapses=m.n_synapses, cores=cores, map_s=t_map, load_s=t_load,
+                           overrun_ticks=over, overrun_pct=100.0 * over / ticks,
+                           rs_hz=rates["rs"], fs_hz=rates["fs"], input_overflows=lost)
+                say(f"Sharp 2012 family, n = {n}: {m.n_synapses} synapses on {cores} cores, "
+                    f"{over} overrun ticks of {ticks} ({row['overrun_pct']:.2f} %), RS "
+                    f"{rates['rs']:.1f} Hz, FS {rates['fs']:.1f} Hz")
+                out.append(row)
+    return out
+
+
+def bench_load_time(path, repeats=3):
+    """examples/lsm.toml from the file to every core in SYNC0 (read, discover, map,
+    load over SCP), ``repeats`` times on one board."""
+    from host_tools.netfile import load_network
+    out = []
+    with private_emulator(progress=say) as host:
+        with _booted(host) as conn:
+            for k in range(repeats):
+                t0 = time.monotonic()
+                net = load_network(path)
+                m = map_network(net, discover_machine(conn), pacing=L.PACING_FAST,
+                                run_ticks=1000)
+                t_map = time.monotonic() - t0
+                app.load(conn, m, 80 + k)
+                out.append(dict(total_s=time.monotonic() - t0, map_s=t_map,
+                                synapses=m.n_synapses))
+                ctl.stop_application(conn, 80 + k)
+                say(f"load time of {path}: {out[-1]['total_s']:.2f} s (map {t_map:.2f} s)")
+    return out
+
+
 def _machine():
     model = "?"
     try:
@@ -446,10 +540,11 @@ def _machine():
     return f"{os.cpu_count()} cores ({model}), Python {platform.python_version()}, {platform.system()}"
 
 
-def report(rows, args, path, rt=None, lio=None):
+def report(rows, args, path, rt=None, lio=None, sharp=None, load=None):
     base = statistics.median(rows[0]["per_bio_s"])
     cmd = (f"make bench (python -m spinn_emu.bench --repeats {args.repeats} --seconds "
            f"{args.seconds:g} --real-time {args.real_time:g} --live-io {args.live_io} "
+           f"--sharp {args.sharp} --sharp-seconds {args.sharp_seconds:g} "
            f"--ref-python .venv-bench/bin/python)")
     lines = [
         "# Benchmarks", "",
@@ -512,10 +607,33 @@ def report(rows, args, path, rt=None, lio=None):
         for r in lio:
             lines.append(f"| {r['rate']} | {r['events_in']} | {r['events_out']} | "
                          f"{r['lost']} | {r['p50_ms']:.2f} / {r['p99_ms']:.2f} |")
+    if sharp:
+        ok = [r["n"] for r in sharp if r["overrun_pct"] <= 0.1]
+        lines += ["", "## Scale: the Sharp et al. 2012 family in real time", "",
+                  f"`--sharp {','.join(str(r['n']) for r in sharp)}`: n Izhikevich neurons "
+                  f"(80 % RS, 20 % FS), 400 synapses onto each (n = 10,000: 4 M, Sharp et "
+                  f"al. 2012's SpiNNaker benchmark; spinn_emu.bench.sharp2012_network), 100 "
+                  f"Poisson noise sources, paced at 1 ms per tick for {args.sharp_seconds:g} "
+                  f"s, the default workers. Largest n with <= 0.1 % overrun ticks: "
+                  f"{max(ok) if ok else 'none of those tried'}.", "",
+                  "| n | synapses | cores | map s | load s | overrun ticks | RS / FS rate (Hz) "
+                  "| input buffer overflows |", "|---|---|---|---|---|---|---|---|"]
+        for r in sharp:
+            lines.append(f"| {r['n']} | {r['synapses']} | {r['cores']} | {r['map_s']:.1f} | "
+                         f"{r['load_s']:.1f} | {r['overrun_ticks']} ({r['overrun_pct']:.2f} %) "
+                         f"| {r['rs_hz']:.1f} / {r['fs_hz']:.1f} | {r['input_overflows']} |")
+    if load:
+        tot = [r["total_s"] for r in load]
+        lines += ["", "## Load time", "",
+                  f"examples/lsm.toml (10 + 2000 LIF, {load[0]['synapses']} synapses) from the "
+                  f"file to every core in SYNC0 (read, discover, map, load over SCP with 8 "
+                  f"writes in flight, images by flood fill), {len(load)} times: median "
+                  f"{statistics.median(tot):.2f} s (min-max {min(tot):.2f}-{max(tot):.2f}; "
+                  f"mapping {statistics.median(r['map_s'] for r in load):.2f} s of it)."]
     lines += ["", "The reference simulators compute in floating point and draw their own "
               "Poisson inputs and connections (same rules, same seed for numpy), so their "
-              "spikes differ from the board's; the mean rates show the same work is done. "
-              "Not measured yet (issue 7): the Sharp et al. 2012 scale benchmark.", ""]
+              "spikes differ from the board's; the mean rates show the same work is done.",
+              ""]
     with open(path, "w") as f:
         f.write("\n".join(lines))
 
@@ -537,6 +655,10 @@ def main(argv=None):
     ap.add_argument("--phases", action="store_true",
                     help="print each worker's CPU per tick by phase (tick, route, finish) "
                          "after each emulator run (the board's SPINN_EMU_DEBUG timing)")
+    ap.add_argument("--sharp", default="500,1000,2500,5000,10000", metavar="SIZES",
+                    help="sizes of the Sharp et al. 2012 family run in real time, "
+                         "comma-separated (0: skip it)")
+    ap.add_argument("--sharp-seconds", type=float, default=10.0, metavar="S")
     ap.add_argument("--out", default="docs/benchmarks.md")
     args = ap.parse_args(argv)
     if args.phases:
@@ -551,6 +673,10 @@ def main(argv=None):
         rates = [int(r) for r in args.live_io.split(",") if r] if args.live_io != "0" else []
     except ValueError:
         ap.error(f"--live-io {args.live_io!r}: expected events/s, comma-separated, or 0")
+    try:
+        sharp_sizes = [int(v) for v in args.sharp.split(",") if v] if args.sharp != "0" else []
+    except ValueError:
+        ap.error(f"--sharp {args.sharp!r}: expected sizes, comma-separated, or 0")
     rows = [bench_emulator(w, args.repeats, args.seconds, args.phases) for w in configs]
     if args.ref_python:
         py = args.ref_python
@@ -562,11 +688,14 @@ def main(argv=None):
                                     args.seconds))
     rt = bench_real_time(args.real_time, 1000, args.phases) if args.real_time else None
     lio = bench_live_io(rates, 5.0) if rates else None
-    report(rows, args, args.out, rt, lio)
+    sharp = bench_sharp(sharp_sizes, args.sharp_seconds) if sharp_sizes else None
+    load = bench_load_time(os.path.join(os.path.dirname(os.path.dirname(
+        os.path.abspath(__file__))), "examples", "lsm.toml"))
+    report(rows, args, args.out, rt, lio, sharp, load)
     say(f"wrote {args.out}")
     print(json.dumps({"machine": _machine(), "seconds": args.seconds, "results": [
         {k: v for k, v in r.items() if k != "command"} for r in rows], "real_time": rt,
-        "live_io": lio}))
+        "live_io": lio, "sharp2012": sharp, "load_time": load}))
     spikes = {tuple(r["spikes"]) for r in rows if "spikes" in r}
     return 0 if len(spikes) == 1 and all(len(s) == 1 for s in spikes) else 1
 

@@ -57,7 +57,8 @@ def slice_regions(s, key, params, blocks, shifts, *, run_ticks=0, pacing=None,
             pop.model, neurons, base_key=base, shifts=tuple(shifts), record=tuple(record),
             run_ticks=run_ticks, pacing=pacing, timer_period_us=period,
             time_scale_factor=time_scale_factor, n_colour_bits=colour,
-            synaptic_data=synaptic_data(blocks) if blocks else None, record_ids=ids)
+            synaptic_data=synaptic_data(blocks) if blocks else None, record_ids=ids,
+            incoming_spike_buffer_size=pop.incoming_spike_buffer_size)
     if pop.model == "poisson":
         return poisson_regions(params["rate"][s.lo:s.hi].tolist(), base_key=base,
                                seed=seed * 1000 + s.index, run_ticks=run_ticks,
