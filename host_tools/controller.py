@@ -6,13 +6,13 @@ Argument packing uses the codecs of :mod:`spinn_emu.protocol.scp`
 import time
 
 from spinn_emu.consts import (ALLOC_TAG_RETRY, SDRAM_SYS, SV_BASE, VCPU_BASE, VCPU_SIZE,
-                              AllocOp, CpuState, IptagOp, NnCmd, RtrOp, ScpCmd, ScpRc,
-                              Signal)
-from spinn_emu.protocol.nn import region_for_chip
+                              AllocOp, CpuState, IptagOp, RtrOp, ScpCmd, ScpRc, Signal)
+from spinn_emu.protocol import nn
 from spinn_emu.protocol.aplx import build_image
-from spinn_emu.protocol.scp import (alloc_arg1, id_op_mask, iptag_arg1, rtr_arg1, signal_word)
-from spinn_emu.protocol.structs import (VCPU_OFF_CPU_STATE, VCPU_OFF_IOBUF, RouterEntry,
-                                        Sv)
+from spinn_emu.protocol.scp import (IPTAG_FLAG_STRIP, alloc_arg1, id_op_mask, ip_word,
+                                    iptag_arg1, reverse_iptag_args, rtr_arg1, signal_word)
+from spinn_emu.protocol.structs import (VCPU_OFF_CPU_STATE, VCPU_OFF_IOBUF, IobufHeader,
+                                        RouterEntry, Sv)
 from host_tools.transport import ScpError
 
 # Which signals travel by MC (root chip only) and which by NN (protocols §3.4.7).
@@ -67,22 +67,18 @@ def flood_fill_application(conn, targets, image, app_id, wait=True):
     selected chip then starts the image on its cores (in WAIT if ``wait``)."""
     pid = next(_ff_ids) % 127 + 1
     blocks = [image[i:i + 256] for i in range(0, len(image), 256)]
-    fwd_retry = (0x3F << 8) | 0x18
-    conn.call(255, 255, 0, ScpCmd.CMD_NNP, (NnCmd.NN_CMD_FFS << 24) | (pid << 16)
-              | (len(blocks) << 8), 0, 0x80000000 | fwd_retry)
+    conn.call(255, 255, 0, ScpCmd.CMD_NNP, *nn.ffs_args(pid, len(blocks)))
     for (x, y), cores in sorted(targets.items()):
         mask = 0
         for p in cores:
             mask |= 1 << p
-        conn.call(255, 255, 0, ScpCmd.CMD_NNP, (NnCmd.NN_CMD_FFCS << 24) | mask,
-                  region_for_chip(x, y, 3), fwd_retry)
+        conn.call(255, 255, 0, ScpCmd.CMD_NNP, *nn.ffcs_args(mask, nn.region_for_chip(x, y, 3)))
     base = conn.read_word(255, 255, SV_BASE + sv_offset("sdram_sys"))
     for b, data in enumerate(blocks):
         data = bytes(data) + bytes(-len(data) % 4)
-        conn.call(255, 255, 0, ScpCmd.CMD_FFD, (0x3F << 24) | (0x18 << 16) | pid,
-                  (b << 16) | ((len(data) // 4 - 1) << 8), base + 256 * b, data)
-    conn.call(255, 255, 0, ScpCmd.CMD_NNP, (NnCmd.NN_CMD_FFE << 24) | pid,
-              (app_id << 24) | ((1 if wait else 0) << 18), fwd_retry)
+        conn.call(255, 255, 0, ScpCmd.CMD_FFD, *nn.ffd_args(pid, b, len(data) // 4,
+                                                             base + 256 * b), data)
+    conn.call(255, 255, 0, ScpCmd.CMD_NNP, *nn.ffe_args(pid, app_id, wait))
 
 
 def run_to_pause(conn, apps, app_id, timeout=30.0):
@@ -128,23 +124,21 @@ def wait_for_state(conn, app_id, state, n, timeout=10.0, poll=0.05):
 
 def stop_application(conn, app_id):
     """CMD_NNP SIG0 op 5 STOP to every chip (spinnman's AppStop)."""
-    conn.call(255, 255, 0, ScpCmd.CMD_NNP, 0x003F0000,
-              (5 << 28) | signal_word(Signal.SIG_STOP, 0xFF, app_id), 0x80003F00)
+    conn.call(255, 255, 0, ScpCmd.CMD_NNP, *nn.app_stop_args(app_id))
 
 
 def iptag_set(conn, tag, ip, port, strip=True, x=0, y=0):
-    ip_word = int.from_bytes(bytes(int(o) for o in ip.split(".")), "little")
-    conn.call(x, y, 0, ScpCmd.CMD_IPTAG, iptag_arg1(IptagOp.IPTAG_SET, tag, 1 if strip else 0),
-              port, ip_word, n_args=1)
+    conn.call(x, y, 0, ScpCmd.CMD_IPTAG,
+              iptag_arg1(IptagOp.IPTAG_SET, tag, IPTAG_FLAG_STRIP if strip else 0),
+              port, ip_word(ip), n_args=1)
 
 
 def reverse_iptag_set(conn, tag, rx_port, x, y, p, sdp_port=1):
     """A reverse IP tag on the Ethernet chip: UDP sent to board:``rx_port`` goes as SDP
     to core (x, y, p), port ``sdp_port`` (spinnman's ReverseIPTagSet, protocols
     §3.4.4)."""
-    conn.call(0, 0, 0, ScpCmd.CMD_IPTAG,
-              iptag_arg1(IptagOp.IPTAG_SET, tag, 0b0011, dest_port_cpu=p) | (sdp_port << 13),
-              (x << 24) | (y << 16) | rx_port, 0, n_args=1)
+    conn.call(0, 0, 0, ScpCmd.CMD_IPTAG, *reverse_iptag_args(tag, rx_port, x, y, p, sdp_port),
+              n_args=1)
 
 
 def core_state(conn, x, y, p):
@@ -155,15 +149,15 @@ def core_state(conn, x, y, p):
 def read_iobuf(conn, x, y, p):
     """The text of core ``p``'s IOBUF (SARK io_buf: next, time, ms, bytes used, then
     the text; the chain of ``next`` buffers is followed as far as it goes)."""
-    ptr = int.from_bytes(conn.read(x, y, VCPU_BASE + VCPU_SIZE * p + VCPU_OFF_IOBUF, 4), "little")
+    ptr = conn.read_word(x, y, VCPU_BASE + VCPU_SIZE * p + VCPU_OFF_IOBUF)
     out, seen = [], set()
+    n = IobufHeader.sizeof()
     while ptr and ptr not in seen:
         seen.add(ptr)
-        hdr = conn.read(x, y, ptr, 16)
-        nxt, used = int.from_bytes(hdr[0:4], "little"), int.from_bytes(hdr[12:16], "little")
-        if used:
-            out.append(conn.read(x, y, ptr + 16, min(used, 1 << 16)))
-        ptr = nxt
+        hdr = IobufHeader.parse(conn.read(x, y, ptr, n))
+        if hdr.used:
+            out.append(conn.read(x, y, ptr + n, min(hdr.used, 1 << 16)))
+        ptr = hdr.next
     return b"".join(out).decode("utf-8", "replace")
 
 

@@ -3,7 +3,8 @@ CMD_INFO of every live chip (protocols §7.3, §3.4.11, §8.1)."""
 from dataclasses import dataclass
 
 from spinn_emu.consts import RTR_BASE_BUF, RTR_P2P_OFFSET, SV_BASE, ScpCmd
-from spinn_emu.protocol.structs import ChipInfoData, split_info_arg1
+from spinn_emu.protocol.structs import (P2P_NONE, ChipInfoData, p2p_entry, p2p_word_index,
+                                        split_info_arg1)
 
 
 @dataclass
@@ -36,10 +37,12 @@ def discover(conn):
     height, width = dims[0], dims[1]
     chips = {}
     for x in range(width):
-        col = conn.read(255, 255, RTR_BASE_BUF + RTR_P2P_OFFSET + 128 * x, 4 * ((height + 7) // 8))
+        first = p2p_word_index(x, 0)
+        col = conn.read(255, 255, RTR_BASE_BUF + RTR_P2P_OFFSET + 4 * first,
+                        4 * (p2p_word_index(x, height - 1) - first + 1))
         for y in range(height):
-            word = int.from_bytes(col[4 * (y // 8):4 * (y // 8) + 4], "little")
-            if (word >> (3 * (y % 8))) & 7 != 6:
+            i = p2p_word_index(x, y) - first
+            if p2p_entry(int.from_bytes(col[4 * i:4 * i + 4], "little"), y) != P2P_NONE:
                 chips[(x, y)] = chip_info(conn, x, y)
     return chips
 

@@ -13,7 +13,7 @@ import time
 from spinn_emu.consts import BOOT_PORT, PORT_ETH, SCP_PORT, ScpCmd, ScpRc
 from spinn_emu.protocol.boot import boot_packets, encode_boot
 from spinn_emu.protocol.errors import ProtocolError
-from spinn_emu.protocol.scp import ScpRequest, decode_reply, encode_request
+from spinn_emu.protocol.scp import ScpRequest, decode_reply, encode_request, split_reply_header
 from spinn_emu.protocol.sdp import SdpMessage, decode_udp, encode_udp
 
 WINDOW = 8                      # SCP requests in flight (spinnman's default)
@@ -81,9 +81,8 @@ class ScpConnection:
                     break
                 try:
                     rep_msg = decode_udp(data_in)
-                    rc = int.from_bytes(rep_msg.data[0:2], "little")
-                    rseq = int.from_bytes(rep_msg.data[2:4], "little")
-                except (ProtocolError, IndexError):
+                    rc, rseq = split_reply_header(rep_msg.data)
+                except ProtocolError:
                     continue
                 if rseq != seq:
                     continue
@@ -153,9 +152,8 @@ class ScpConnection:
                 continue
             try:
                 rep = decode_udp(data_in)
-                rc = int.from_bytes(rep.data[0:2], "little")
-                rseq = int.from_bytes(rep.data[2:4], "little")
-            except (ProtocolError, IndexError):
+                rc, rseq = split_reply_header(rep.data)
+            except ProtocolError:
                 continue
             v = pending.get(rseq)
             if v is None:

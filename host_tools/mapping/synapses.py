@@ -93,11 +93,8 @@ def synaptic_block(pre, post, w_int, delay, syn_type, n_pre):
     pos = np.arange(len(pre_s)) - starts[pre_s]
     words = np.zeros((n_pre, rl + L.SYNAPSE_ROW_HEADER_WORDS), np.uint32)
     words[:, 1] = counts
-    words[pre_s, L.SYNAPSE_ROW_HEADER_WORDS + pos] = (
-        (w_int[order].astype(np.uint32) << 16)
-        | (delay[order].astype(np.uint32) << (LOG_N_NEURONS + LOG_N_TYPES))
-        | (syn_type[order].astype(np.uint32) << LOG_N_NEURONS)
-        | post[order].astype(np.uint32))
+    words[pre_s, L.SYNAPSE_ROW_HEADER_WORDS + pos] = L.fixed_synapse_words(
+        w_int[order], delay[order], syn_type[order], post[order], LOG_N_NEURONS, LOG_N_TYPES)
     return rl, words
 
 

@@ -12,8 +12,8 @@ from spinn_emu import consts as C
 from spinn_emu.core.aplx import IMAGE_SIZE, ImageError, kernel_class, parse_image
 from spinn_emu.memory import MemoryFault
 from spinn_emu.protocol.sdram_layout import RUNNING_COMMAND_SDP_PORT
-from spinn_emu.protocol.structs import (VCPU_OFF_APP_NAME, VCPU_OFF_IOBUF, VCPU_OFF_RT_CODE,
-                                        VCPU_OFF_SW_VER)
+from spinn_emu.protocol.structs import (IOBUF_OFF_USED, VCPU_OFF_APP_NAME, VCPU_OFF_IOBUF,
+                                        VCPU_OFF_RT_CODE, VCPU_OFF_SW_VER, IobufHeader)
 
 S = C.CpuState
 RTE_SWERR = 13
@@ -102,20 +102,20 @@ class AppCore:
         mem = self.chip.mem
         if not self.iobuf:
             size = C.IOBUF_SIZE
-            self.iobuf = self.chip.sys_heap.alloc(16 + size, 0)
+            self.iobuf = self.chip.sys_heap.alloc(IobufHeader.sizeof() + size, 0)
             if not self.iobuf:
                 return
-            mem.write(self.iobuf, bytes(16))
+            mem.write(self.iobuf, bytes(IobufHeader.sizeof()))
             self.write_vcpu(VCPU_OFF_IOBUF, self.iobuf)
-        used = mem.read_word(self.iobuf + 12)
+        used = mem.read_word(self.iobuf + IOBUF_OFF_USED)
         data = text.encode("utf-8", "replace")[: max(0, C.IOBUF_SIZE - used)]
         if data:
-            mem.write(self.iobuf + 16 + used, data)
-            mem.write_word(self.iobuf + 12, used + len(data))
+            mem.write(self.iobuf + IobufHeader.sizeof() + used, data)
+            mem.write_word(self.iobuf + IOBUF_OFF_USED, used + len(data))
 
     def clear_iobuf(self):
         if self.iobuf:
-            self.chip.mem.write_word(self.iobuf + 12, 0)
+            self.chip.mem.write_word(self.iobuf + IOBUF_OFF_USED, 0)
 
     # --- loading (proc_start_app) ---------------------------------------------------
     def load(self, app_id, wait, image_addr):

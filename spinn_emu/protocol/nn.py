@@ -191,3 +191,47 @@ def chip_in_region(x, y, region):
         return True
     mine = region_for_chip(x, y, (region >> 16) & 3)
     return (mine >> 16) == ((region >> 16) & 0xFFFF) and bool(mine & bitmap)
+
+
+# --- flood-fill load, as rig sends it (protocols §3.4.9) ------------------------------
+
+FF_FWD_RTY = (0x3F << 8) | 0x18     # every link, retry code 0x18
+
+
+def ffs_args(pid, n_blocks):
+    """CMD_NNP (arg1, arg2, arg3) of FFS: start flood fill ``pid`` of ``n_blocks``."""
+    return (6 << 24) | ((pid & 0xFF) << 16) | ((n_blocks & 0xFF) << 8), 0, 0x80000000 | FF_FWD_RTY
+
+
+def ffcs_args(core_mask, region):
+    """CMD_NNP args of FFCS: the cores on the chips of ``region`` (region_for_chip)."""
+    return (7 << 24) | (core_mask & 0x3FFFF), region & _M32, FF_FWD_RTY
+
+
+def ffe_args(pid, app_id, wait):
+    """CMD_NNP args of FFE: end ``pid``; start ``app_id`` (flag bit 0: wait)."""
+    return (15 << 24) | (pid & 0xFF), ((app_id & 0xFF) << 24) | ((1 if wait else 0) << 18), \
+        FF_FWD_RTY
+
+
+def split_ffe_data(data):
+    """FFE arg2 -> (app_id, app_flags)."""
+    return (data >> 24) & 0xFF, (data >> 18) & 0x3F
+
+
+def ffd_args(pid, block, n_words, address):
+    """CMD_FFD (arg1, arg2, arg3): block ``block`` of ``n_words`` words for ``address``."""
+    return ((0x3F << 24) | (0x18 << 16) | (pid & 0xFF),
+            ((block & 0xFF) << 16) | (((n_words - 1) & 0xFF) << 8), address & _M32)
+
+
+def split_ffd_arg2(arg2):
+    """CMD_FFD arg2 -> (block, n_words)."""
+    return (arg2 >> 16) & 0xFF, ((arg2 >> 8) & 0xFF) + 1
+
+
+def app_stop_args(app_id):
+    """CMD_NNP args of spinnman's AppStop: SIG0 op 5 (signal app) STOP to every chip."""
+    from spinn_emu.consts import Signal
+    from spinn_emu.protocol.scp import signal_word
+    return 0x003F0000, sig0_payload(5, signal_word(Signal.SIG_STOP, 0xFF, app_id)), 0x80003F00

@@ -122,3 +122,43 @@ def alloc_arg1(op, app_id, extra_flags=0):
 def rtr_arg1(op, app_id=0, count=0):
     """CMD_RTR arg1: ``count << 16 | app_id << 8 | op``."""
     return ((count & 0xFFFF) << 16) | ((app_id & 0xFF) << 8) | (op & 0xFF)
+
+
+def split_reply_header(sdp_data):
+    """(return code, seq) of an SCP reply's first 4 bytes (ProtocolError if short)."""
+    if len(sdp_data) < 4:
+        raise ProtocolError(f"SCP reply of {len(sdp_data)} bytes has no cmd_rc and seq")
+    c = ScpReplyFormat.parse(sdp_data[:4], n_args=0)
+    return c.cmd_rc, c.seq
+
+
+# --- CMD_IPTAG (protocols §3.4.4) ---------------------------------------------
+
+IPTAG_FLAG_STRIP, IPTAG_FLAG_REVERSE, IPTAG_FLAG_USE_SENDER = 1, 2, 4   # arg1 bits 28..30
+
+
+def ip_word(ip):
+    """arg3 of IPTAG SET: the IPv4 address with its first octet in the low byte."""
+    parts = [int(o) for o in ip.split(".")]
+    if len(parts) != 4 or not all(0 <= o <= 255 for o in parts):
+        raise ProtocolError(f"{ip!r} is not an IPv4 address")
+    return int.from_bytes(bytes(parts), "little")
+
+
+def reverse_iptag_args(tag, rx_port, x, y, p, sdp_port=1):
+    """(arg1, arg2, arg3) of spinnman's ReverseIPTagSet: UDP to board:rx_port goes as
+    SDP to core (x, y, p) port ``sdp_port``; the tag strips (raw payload in)."""
+    from spinn_emu.consts import IptagOp
+    arg1 = iptag_arg1(IptagOp.IPTAG_SET, tag, IPTAG_FLAG_STRIP | IPTAG_FLAG_REVERSE,
+                      dest_port_cpu=((sdp_port & 7) << 5) | (p & 0x1F))
+    return arg1, iptag_dest(x, y, rx_port), 0
+
+
+def iptag_dest(x, y, port):
+    """IPTAG SET arg2: ``x << 24 | y << 16 | port`` (dest_addr and port)."""
+    return ((x & 0xFF) << 24) | ((y & 0xFF) << 16) | (port & 0xFFFF)
+
+
+def split_iptag_dest(word):
+    """-> (dest_addr = x << 8 | y, port)."""
+    return (word >> 16) & 0xFFFF, word & 0xFFFF

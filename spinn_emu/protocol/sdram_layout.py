@@ -785,6 +785,27 @@ def fixed_synapse_word(weight: int, delay: int, synapse_type: int, index: int,
             | (synapse_type << log_n_neurons) | index)
 
 
+def fixed_synapse_words(weight, delay, synapse_type, index, log_n_neurons: int = 8,
+                        log_n_synapse_types: int = 1) -> np.ndarray:
+    """:func:`fixed_synapse_word` for arrays (uint32); the caller keeps the fields in
+    range (the delay may be 2**log_max_delay, see there)."""
+    return ((np.asarray(weight, np.uint32) << 16)
+            | (np.asarray(delay, np.uint32) << (log_n_neurons + log_n_synapse_types))
+            | (np.asarray(synapse_type, np.uint32) << log_n_neurons)
+            | np.asarray(index, np.uint32)).astype(np.uint32)
+
+
+def split_fixed_synapse_words(words, log_n_neurons: int = 8, log_n_synapse_types: int = 1,
+                              log_max_delay: int = 4) -> tuple:
+    """-> (weight, delay, synapse type, index) arrays of fixed synapse words; the delay
+    keeps the bit above its field (a delay of 2**log_max_delay)."""
+    w = np.asarray(words, np.uint32)
+    sh = log_n_neurons + log_n_synapse_types
+    return (w >> 16, (w >> sh) & ((1 << (log_max_delay + 1)) - 1),
+            (w >> log_n_neurons) & ((1 << log_n_synapse_types) - 1),
+            w & ((1 << log_n_neurons) - 1))
+
+
 @dataclass(frozen=True)
 class Synapse:
     target: int          # post neuron index on this core

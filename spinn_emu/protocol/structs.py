@@ -183,3 +183,35 @@ def info_arg1(n_cores, link_bitmap, largest_rtr_block, eth_up):
 
 def split_info_arg1(word):
     return word & 0x1F, (word >> 8) & 0x3F, (word >> 14) & 0x7FF, (word >> 25) & 1
+
+
+# --- IOBUF (SARK ``io_buf``): a 16-byte header, then the text ------------------------
+
+IobufHeader = Struct(
+    "next" / Int32ul,           # the next buffer of the chain (0: none)
+    "time" / Int32ul,
+    "ms" / Int32ul,
+    "used" / Int32ul,           # bytes of text that follow
+)
+IOBUF_OFF_USED = 12
+
+
+# --- the P2P table (protocols §7.3): 3 bits per destination, 8 per word ---------------
+
+P2P_NONE = 6                    # no route
+P2P_MONITOR = 7                 # this chip
+
+
+def p2p_word_index(x, y):
+    """The word of the P2P table that holds destination (x, y): ``x * 32 + y // 8``."""
+    return x * 32 + y // 8
+
+
+def p2p_entry(word, y):
+    """Destination y's 3-bit code in its word (0-5 link, 6 none, 7 this chip)."""
+    return (int(word) >> (3 * (y % 8))) & 7
+
+
+def p2p_set_entry(word, y, code):
+    sh = 3 * (y % 8)
+    return (int(word) & ~(7 << sh)) | ((code & 7) << sh)

@@ -12,9 +12,8 @@ from collections import deque
 import numpy as np
 
 from spinn_emu.consts import P2P_INIT, P2P_TABLE_WORDS
-
-P2P_NONE = 6
-P2P_MONITOR = 7
+from spinn_emu.protocol.structs import (P2P_MONITOR, P2P_NONE, p2p_entry,  # noqa: F401
+                                        p2p_set_entry, p2p_word_index)
 
 
 def p2p_routes(me, links, link_dest):
@@ -44,12 +43,10 @@ def build_p2p_table(routes):
     """The 8192-word table with ``routes`` ({(x, y): code}) written in."""
     table = np.full(P2P_TABLE_WORDS, P2P_INIT, np.uint32)
     for (x, y), code in routes.items():
-        w = x * 32 + y // 8
-        sh = 3 * (y % 8)
-        table[w] = (int(table[w]) & ~(7 << sh)) | (code << sh)
+        w = p2p_word_index(x, y)
+        table[w] = p2p_set_entry(table[w], y, code)
     return table
 
 
 def p2p_lookup(table, x, y):
-    w = int(table[x * 32 + y // 8])
-    return (w >> (3 * (y % 8))) & 7
+    return p2p_entry(table[p2p_word_index(x, y)], y)

@@ -109,9 +109,9 @@ def decode(pt_bytes, mat_bytes, n_pre_of):
             off, rl = int(pt.addr_offset[a]) // 4, int(pt.addr_row_length[a])
             for k in range(int(pt.n_neurons[e])):
                 row = w[off + k * (rl + 3): off + (k + 1) * (rl + 3)]
-                for word in row[3:3 + int(row[1])].tolist():
-                    out.add((int(pt.key[e]), k, word & 0xFF, word >> 16, (word >> 9) & 0xF,
-                             (word >> 8) & 1))
+                wt, d, t, idx = L.split_fixed_synapse_words(row[3:3 + int(row[1])])
+                out |= {(int(pt.key[e]), k, int(i), int(a), int(b) & 0xF, int(c))
+                        for a, b, c, i in zip(wt, d, t, idx)}
     return out
 
 

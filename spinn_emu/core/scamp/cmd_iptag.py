@@ -10,7 +10,8 @@ from spinn_emu.consts import (IPFLAG_REVERSE, IPFLAG_STRIP, IPFLAG_USE_SENDER, I
                               TAG_POOL_SIZE, IptagOp, ScpRc)
 from spinn_emu.core.scamp.dispatch import err, ok
 from spinn_emu.core.scamp.iptags import N_TAGS, IpTagEntry
-from spinn_emu.protocol.scp import split_iptag_arg1
+from spinn_emu.protocol.scp import (IPTAG_FLAG_REVERSE, IPTAG_FLAG_STRIP,
+                                    IPTAG_FLAG_USE_SENDER, split_iptag_arg1, split_iptag_dest)
 
 
 def _requester(chip, ctx):
@@ -24,17 +25,17 @@ def _requester(chip, ctx):
 
 
 def _set(chip, req, ctx, tag, flags, timeout, dest_port_cpu):
-    reverse = bool(flags & 2)
+    reverse = bool(flags & IPTAG_FLAG_REVERSE)
     entry = IpTagEntry(timeout=timeout,
-                       flags=IPFLAG_VALID | (IPFLAG_STRIP if flags & 1 else 0)
+                       flags=IPFLAG_VALID | (IPFLAG_STRIP if flags & IPTAG_FLAG_STRIP else 0)
                        | (IPFLAG_REVERSE if reverse else 0)
-                       | (IPFLAG_USE_SENDER if flags & 4 else 0))
-    port = req.arg2 & 0xFFFF
+                       | (IPFLAG_USE_SENDER if flags & IPTAG_FLAG_USE_SENDER else 0))
+    dest_addr, port = split_iptag_dest(req.arg2)
     if reverse:
         if tag >= TAG_FIXED_SIZE or port in (0, SCP_PORT, BOOT_PORT):
             return err(ScpRc.RC_ARG)
         entry.rx_port = port
-        entry.dest_addr = (req.arg2 >> 16) & 0xFFFF
+        entry.dest_addr = dest_addr
         entry.dest_port = dest_port_cpu
         ip, _ = _requester(chip, ctx)
         entry.ip = ip or b"\0\0\0\0"
@@ -48,7 +49,7 @@ def _set(chip, req, ctx, tag, flags, timeout, dest_port_cpu):
             if rip is None:
                 return err(ScpRc.RC_ARG)
             entry.ip = rip
-            if flags & 4:
+            if flags & IPTAG_FLAG_USE_SENDER:
                 entry.tx_port = rport
         else:
             entry.ip = ip

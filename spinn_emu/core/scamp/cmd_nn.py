@@ -12,7 +12,7 @@ from spinn_emu import consts as C
 from spinn_emu.consts import NnCmd, ScpRc
 from spinn_emu.core.scamp.dispatch import err, ok
 from spinn_emu.memory import MemoryFault
-from spinn_emu.protocol.nn import chip_in_region
+from spinn_emu.protocol.nn import chip_in_region, split_ffd_arg2, split_ffe_data
 from spinn_emu.protocol.scp import split_signal_word
 
 
@@ -35,7 +35,7 @@ def cmd_ffd(chip, req, ctx):
     """arg1 = forward << 24 | retry << 16 | pid; arg2 = block << 16 |
     (words - 1) << 8; arg3 = load address; data = the block."""
     from spinn_emu.chip import NnOp
-    n = (((req.arg2 >> 8) & 0xFF) + 1) * 4
+    n = split_ffd_arg2(req.arg2)[1] * 4
     if len(req.data) < n:
         return err(ScpRc.RC_LEN)
     chip.mem.check(req.arg3, n)
@@ -92,5 +92,5 @@ def nn_rcv(chip, nn):
         chip.ff = None
         if ff is not None and ff["pid"] == nn.key and ff["mask"] & ~1:
             from spinn_emu.core.scamp.cmd_app import start_app
-            start_app(chip, (nn.data >> 24) & 0xFF, (nn.data >> 18) & 0x3F, ff["mask"] & ~1,
-                      C.SDRAM_SYS)
+            app_id, flags = split_ffe_data(nn.data)
+            start_app(chip, app_id, flags, ff["mask"] & ~1, C.SDRAM_SYS)
