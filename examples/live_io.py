@@ -14,7 +14,7 @@ import struct
 import time
 
 from spinn_emu.consts import Signal
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
 from host_tools import application as app
 from host_tools import controller as ctl
 from host_tools.board import private_emulator

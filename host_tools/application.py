@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from spinn_emu.consts import CpuState, Signal
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
 from spinn_emu.protocol.aplx import build_image
 from spinn_emu.protocol.live_io import GathererConfig
 from host_tools import controller as ctl

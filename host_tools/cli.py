@@ -60,7 +60,7 @@ def cmd_info(args):
 def _map(conn, net, args, run_ticks):
     from host_tools.machine import discover, discover_machine
     from host_tools.mapping import map_network
-    from spinn_emu.protocol import sdram_layout as L
+    from spinn_emu.protocol import regions as L
     machine = discover_machine(conn)
     infos = discover(conn)
     t0 = time.monotonic()

@@ -2,7 +2,7 @@
 write the data-spec pointer table and the regions, point vcpu user0 at the
 table (protocols §7.2). Region layouts come from spinn_emu.protocol."""
 from spinn_emu.consts import VCPU_BASE, VCPU_SIZE
-from spinn_emu.protocol.sdram_layout import layout_regions
+from spinn_emu.protocol.regions import layout_regions
 from host_tools.controller import sdram_alloc
 
 USER0 = 112
@@ -34,11 +34,12 @@ def population_regions(model, neurons, *, base_key, sources=(), shifts=(5, 5),
     table (or ``synaptic_data``: its (POPULATION_TABLE, SYNAPTIC_MATRIX) bytes, made
     by host_tools.mapping.synapses), ``record`` a subset of v, gsyn_exc, gsyn_inh,
     (u), spikes; ``record_ids``: {variable: local neuron ids} (default: all)."""
-    from spinn_emu.protocol import sdram_layout as L
+    from spinn_emu.protocol import regions as L
+    from host_tools.mapping import rules
     R = L.PopulationRegion
     n = len(neurons)
     if synaptic_data is None:
-        pt, mat = L.build_synaptic_data(list(sources), max_delay_slots=max_delay_slots)
+        pt, mat = rules.build_synaptic_data(list(sources), max_delay_slots=max_delay_slots)
     else:
         pt, mat = synaptic_data
     build = L.build_lif_params if model == "lif" else L.build_izk_params
@@ -47,7 +48,7 @@ def population_regions(model, neurons, *, base_key, sources=(), shifts=(5, 5),
     regions = {
         R.SYSTEM: L.build_system_region(model, timer_period_us, time_scale_factor, run_ticks,
                                         L.PACING_REAL_TIME if pacing is None else pacing),
-        R.CORE_PARAMS: L.build_core_params(n, shifts, L.neuron_keys(base_key, n, n_colour_bits),
+        R.CORE_PARAMS: L.build_core_params(n, shifts, rules.neuron_keys(base_key, n, n_colour_bits),
                                            n_colour_bits),
         R.NEURON_PARAMS: build(neurons),
         R.CURRENT_SOURCE_PARAMS: L.build_current_source_params(),
@@ -67,7 +68,8 @@ def population_regions(model, neurons, *, base_key, sources=(), shifts=(5, 5),
 def poisson_regions(rates_hz, *, base_key, seed, run_ticks=0, pacing=None,
                     timer_period_us=1000, record_space=1 << 20, n_colour_bits=4):
     """Regions of a poisson core: one constant rate per source, from tick 0."""
-    from spinn_emu.protocol import sdram_layout as L
+    from spinn_emu.protocol import regions as L
+    from host_tools.mapping import rules
     R = L.PoissonRegion
     n = len(rates_hz)
     sources = [[(float(r), 0.0, None)] for r in rates_hz]
@@ -75,8 +77,8 @@ def poisson_regions(rates_hz, *, base_key, seed, run_ticks=0, pacing=None,
         R.SYSTEM: L.build_system_region("poisson", timer_period_us, 1, run_ticks,
                                         L.PACING_REAL_TIME if pacing is None else pacing),
         R.POISSON_PARAMS: L.build_poisson_params(
-            n, L.mars_kiss_seed(seed), keys=L.neuron_keys(base_key, n, n_colour_bits),
-            max_spikes_per_tick=L.poisson_max_spikes_per_tick(max(rates_hz, default=0)),
+            n, L.mars_kiss_seed(seed), keys=rules.neuron_keys(base_key, n, n_colour_bits),
+            max_spikes_per_tick=rules.poisson_max_spikes_per_tick(max(rates_hz, default=0)),
             n_colour_bits=n_colour_bits),
         R.RATES: 4 * (2 + 6) * n,
         R.EXPANDER: L.build_poisson_expander(sources),
@@ -88,7 +90,7 @@ def poisson_regions(rates_hz, *, base_key, seed, run_ticks=0, pacing=None,
 
 def read_channel(conn, x, y, layout, header_region, channel):
     """The bytes recorded so far in one recording channel (SCP READ)."""
-    from spinn_emu.protocol import sdram_layout as L
+    from spinn_emu.protocol import regions as L
     hdr = layout.addresses[header_region]
     n = conn.read_word(x, y, hdr)
     chans = L.parse_recording_header(conn.read(x, y, hdr, 4 + 12 * n))
@@ -98,7 +100,7 @@ def read_channel(conn, x, y, layout, header_region, channel):
 
 def read_spikes(conn, x, y, layout, model, n_neurons):
     """[(tick, neuron ids)] from a lif / izk core's spike channel."""
-    from spinn_emu.protocol import sdram_layout as L
+    from spinn_emu.protocol import regions as L
     # the spike channel follows the matrix ones: izk has 3 unless u is recorded, which
     # population_regions never asks for
     nv = len(L.LIF_RECORDABLES)
@@ -107,7 +109,7 @@ def read_spikes(conn, x, y, layout, model, n_neurons):
 
 
 def read_provenance(conn, x, y, layout, kind="neuron"):
-    from spinn_emu.protocol import sdram_layout as L
+    from spinn_emu.protocol import regions as L
     if kind == "neuron":
         addr = layout.addresses[L.PopulationRegion.PROVENANCE_DATA]
         return L.parse_provenance(conn.read(x, y, addr, L.NEURON_PROVENANCE_SIZE))

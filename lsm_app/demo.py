@@ -15,7 +15,7 @@ import sys
 import time
 
 from spinn_emu.consts import CpuState, Signal
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
 from host_tools import controller as ctl
 from host_tools import plotting
 from host_tools import application as app

@@ -1,5 +1,5 @@
 """Regions: every core's data, as FEC's data specification would write it
-(layouts in spinn_emu.protocol.sdram_layout, docs/regions.md).
+(layouts in spinn_emu.protocol.regions, docs/regions.md).
 
 * :func:`neuron_parameters` -- per-neuron values of a population (numbers,
   per-neuron lists and distributions resolved with the network's seed);
@@ -8,7 +8,7 @@
   1 ms) and reaches its targets ``delay`` ticks later.
 """
 
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
 from spinn_emu.protocol.live_io import InjectorConfig
 from host_tools.loader import poisson_regions, population_regions
 from host_tools.mapping.synapses import synaptic_data

@@ -14,7 +14,8 @@ Python per synapse.
 """
 import numpy as np
 
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
+from host_tools.mapping import rules
 from host_tools.network import Distribution, FromList, NetworkError, values
 
 MAX_DELAY_TICKS = 16             # the ring buffer's delay slots (no delay extensions)
@@ -55,7 +56,7 @@ def spikes_per_tick(pop):
         rate = pop.rate
         top = (max(rate.params.get("high", rate.params.get("mu", 0.0)), 0.0)
                if isinstance(rate, Distribution) else float(np.max(rate)))
-        return L.poisson_max_spikes_per_tick(top)
+        return rules.poisson_max_spikes_per_tick(top)
     return 1
 
 
@@ -70,7 +71,7 @@ def ring_buffer_shifts(network, conns):
         fan_in = int(np.bincount(j, minlength=post.size).max())
         t = INH if pr.receptor == "inhibitory" else EXC
         bound[pr.post][t] += spikes_per_tick(network.population(pr.pre)) * w.max() * fan_in
-    return {lab: tuple(L.ring_buffer_shift(b) for b in v) for lab, v in bound.items()}
+    return {lab: tuple(rules.ring_buffer_shift(b) for b in v) for lab, v in bound.items()}
 
 
 def weights_to_int(w, shift):

@@ -11,7 +11,7 @@ import logging
 from spinn_emu import consts as C
 from spinn_emu.core.aplx import IMAGE_SIZE, ImageError, kernel_class, parse_image
 from spinn_emu.memory import MemoryFault
-from spinn_emu.protocol.sdram_layout import RUNNING_COMMAND_SDP_PORT
+from spinn_emu.protocol.regions import RUNNING_COMMAND_SDP_PORT
 from spinn_emu.protocol.structs import (IOBUF_OFF_USED, VCPU_OFF_APP_NAME, VCPU_OFF_IOBUF,
                                         VCPU_OFF_RT_CODE, VCPU_OFF_SW_VER, IobufHeader)
 

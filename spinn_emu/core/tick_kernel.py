@@ -90,7 +90,7 @@ class TickKernel:
         return KernelError(text)
 
     def region_table(self):
-        from spinn_emu.protocol.sdram_layout import REGION_TABLE_SIZE, parse_region_table
+        from spinn_emu.protocol.regions import REGION_TABLE_SIZE, parse_region_table
         if self._regions is None:
             mem = self.core.chip.mem
             user0 = mem.read_word(self.core.vcpu + 112)
@@ -102,7 +102,7 @@ class TickKernel:
 
     def region_bytes(self, rid, verify=True):
         """The bytes of region ``rid`` (its n_words words), checksum verified."""
-        from spinn_emu.protocol.sdram_layout import verify_region
+        from spinn_emu.protocol.regions import verify_region
         desc = self.region_table()[rid]
         if not desc.used or desc.n_words == 0:
             raise self._error(f"region {rid} is missing (pointer 0x{desc.pointer:08x}, "
@@ -122,7 +122,7 @@ class TickKernel:
             raise self._error(f"region {rid}: {e}") from None
 
     def load_system_region(self, rid=0):
-        from spinn_emu.protocol.sdram_layout import PACING_FAST, parse_system_region
+        from spinn_emu.protocol.regions import PACING_FAST, parse_system_region
         cfg = self.parse_region(rid, lambda raw: parse_system_region(raw, self.name))
         self.timer_period_us = cfg.timer_period_us
         self.time_scale_factor = cfg.time_scale_factor

@@ -2,7 +2,7 @@
 
 The one implementation of the host rules (no numba, so the protocol package can use it);
 :mod:`spinn_emu.core.kernels.fixed` re-exports these under the same names next to the
-chip-side numba arithmetic, and :mod:`spinn_emu.protocol.sdram_layout` builds its
+chip-side numba arithmetic, and :mod:`spinn_emu.protocol.regions` builds its
 ``encode_*`` region encoders on them.
 
 * ``s1615``, ``u032``, ``u1616``: ``round(Decimal(str(value)) * 2**frac_bits)``, i.e.

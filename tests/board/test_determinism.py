@@ -4,7 +4,7 @@ real time or run fast."""
 import pytest
 
 from spinn_emu.consts import CpuState, Signal
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
 from host_tools import controller as ctl
 from host_tools import application as app
 from host_tools.machine import discover_machine

@@ -11,7 +11,7 @@ from spinn_emu.protocol.aplx import build_image
 from spinn_emu.protocol.eieio import EieioData, EieioType, decode_eieio, encode_eieio_data
 from spinn_emu.protocol.live_io import GathererConfig, InjectorConfig
 from spinn_emu.protocol.sdp import SdpMessage, encode_udp
-from spinn_emu.protocol.sdram_layout import build_system_region
+from spinn_emu.protocol.regions import build_system_region
 from host_tools import controller as ctl
 from host_tools.loader import load_regions
 from host_tools.transport import ScpConnection

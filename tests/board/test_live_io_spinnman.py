@@ -15,7 +15,7 @@ from spinnman.utilities.utility_functions import reprogram_tag_to_listener  # no
 from spinn_emu.consts import CpuState, Signal  # noqa: E402
 from spinn_emu.protocol.aplx import build_image  # noqa: E402
 from spinn_emu.protocol.live_io import GathererConfig, InjectorConfig  # noqa: E402
-from spinn_emu.protocol.sdram_layout import build_system_region  # noqa: E402
+from spinn_emu.protocol.regions import build_system_region  # noqa: E402
 from host_tools import controller as ctl  # noqa: E402
 from host_tools.loader import load_regions  # noqa: E402
 from host_tools.transport import ScpConnection  # noqa: E402

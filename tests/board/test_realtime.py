@@ -8,7 +8,7 @@ import time
 import pytest
 
 from spinn_emu.consts import CpuState, Signal
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
 from spinn_emu.protocol.eieio import EieioData, EieioType, decode_eieio, encode_eieio_data
 from spinn_emu.protocol.sdp import SdpMessage, encode_udp
 from host_tools import controller as ctl

@@ -8,7 +8,8 @@ chips show the hops. Runs are paced fast (the engine's other pacing)."""
 import numpy as np
 import pytest
 
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
+from host_tools.mapping import rules
 from host_tools import controller as ctl
 from host_tools.loader import (load_regions, poisson_regions, population_regions, read_channel,
                                read_spikes)
@@ -28,7 +29,7 @@ def counters(conn, x, y):
 
 
 def run(conn, app_id, relay):
-    src = L.SynapticSource(SRC_KEY, 0xFFFFFF00, rows=[[L.Synapse(i, 2000, 1, 0)] for i in range(N)],
+    src = rules.SynapticSource(SRC_KEY, 0xFFFFFF00, rows=[[rules.Synapse(i, 2000, 1, 0)] for i in range(N)],
                            n_neurons=N)
     lif = population_regions("lif", [{}] * N, base_key=DST_KEY, sources=[src], shifts=(4, 4),
                              record=("v", "spikes"), run_ticks=TICKS, pacing=L.PACING_FAST)

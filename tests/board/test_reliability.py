@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 from spinn_emu.consts import SV_BASE, AllocOp, CpuState, ScpCmd, Signal
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
 from spinn_emu.protocol.aplx import build_image
 from spinn_emu.protocol.eieio import EieioData, EieioType, encode_eieio_data
 from spinn_emu.protocol.scp import alloc_arg1

@@ -5,7 +5,7 @@ signal resumes them and time carries on where it stopped."""
 import pytest
 
 from spinn_emu.consts import CpuState, Signal
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
 from spinn_emu.protocol.scp import ScpRequest, encode_request
 from spinn_emu.protocol.sdp import SdpMessage
 from host_tools import controller as ctl

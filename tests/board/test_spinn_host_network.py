@@ -16,7 +16,7 @@ from decimal import Decimal
 import numpy as np
 import pytest
 
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
 from host_tools import application as app
 from host_tools import controller as ctl
 from host_tools.machine import discover_machine

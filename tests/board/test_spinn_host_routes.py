@@ -5,7 +5,7 @@ minimisation (every neuron's key routed on its own) runs with the spikes of the
 same network routed one entry per slice."""
 import numpy as np
 
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
 from host_tools import application as app
 from host_tools import controller as ctl
 from host_tools.machine import discover_machine

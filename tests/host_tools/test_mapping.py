@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from spinn_emu.machine import Machine
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
 from host_tools.mapping import map_network
 from host_tools.mapping.keys import KEY_MASK, allocate_keys
 from host_tools.mapping.minimise import TableTooLarge, minimise

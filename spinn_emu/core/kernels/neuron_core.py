@@ -3,7 +3,7 @@ neuron+synapse application (``c_main.c``, ``neuron.c``, ``synapses.c``,
 ``spike_processing.c``, ``population_table_binary_search_impl.c``, ``neuron_recording.h``).
 
 Configuration comes from the core's SDRAM regions (vcpu user0 -> data-spec pointer table,
-region ids :class:`~spinn_emu.protocol.sdram_layout.PopulationRegion`, layouts in
+region ids :class:`~spinn_emu.protocol.regions.PopulationRegion`, layouts in
 ``docs/regions.md``). Everything is read once in :meth:`NeuronCore.initialise`; the
 synaptic rows become numpy arrays, so spike processing never reads SDRAM.
 
@@ -38,7 +38,7 @@ from numba import njit
 
 from spinn_emu.core.app_core import KernelError
 from spinn_emu.memory import MemoryFault
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
 from spinn_emu.protocol.errors import ProtocolError
 
 from . import izk as _izk

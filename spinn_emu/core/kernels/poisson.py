@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from spinn_emu.protocol.sdram_layout import mars_kiss_seed as create_mars_kiss_seed  # noqa: F401
+from spinn_emu.protocol.regions import mars_kiss_seed as create_mars_kiss_seed  # noqa: F401
 
 from .fixed import (
     expk, k_to_uint, mul_k, mul_k_int, neg_k, norminv_urt, roundk, smul_ulr, sqrtk,

@@ -1,6 +1,6 @@
 """SpikeSourcePoisson core ("poisson"): sPyNNaker 7.4.1 ``spike_source_poisson.c``.
 
-Regions (:class:`~spinn_emu.protocol.sdram_layout.PoissonRegion`, ``docs/regions.md``):
+Regions (:class:`~spinn_emu.protocol.regions.PoissonRegion`, ``docs/regions.md``):
 SYSTEM, POISSON_PARAMS (the 14 ``global_parameters`` words + one key per source), the
 rate schedule (EXPANDER as the 7.4.1 host writes it when its ``rate_changed`` word is set,
 else RATES as the on-chip expander would leave it), SPIKE_HISTORY (FEC recording header,
@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from spinn_emu.core.app_core import KernelError
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
 
 from . import poisson as _p
 from .neuron_core import RecordingChannels, RegionReader, circular_buffer_capacity

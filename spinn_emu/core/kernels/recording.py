@@ -20,7 +20,7 @@ from numba import njit
 from spinn_emu.core.app_core import KernelError
 from spinn_emu.core.tick_kernel import TickKernel, check_output
 from spinn_emu.memory import MemoryFault
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
 
 # RecordingChannels.meta columns
 CH_SPACE = 0
@@ -189,7 +189,7 @@ class RecordingKernel(TickKernel):
 
     #: region id of the provenance region
     provenance_region = None
-    #: the provenance words in region order (``sdram_layout.*_PROVENANCE_FIELDS``)
+    #: the provenance words in region order (``regions.*_PROVENANCE_FIELDS``)
     provenance_fields = ()
 
     def __init__(self, core):

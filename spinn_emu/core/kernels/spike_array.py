@@ -1,7 +1,7 @@
 """SpikeSourceArray core ("array"): each source sends its spikes at the ticks the
 host gave, nothing else (no state, no input).
 
-Regions (:class:`~spinn_emu.protocol.sdram_layout.SpikeArrayRegion`, our own
+Regions (:class:`~spinn_emu.protocol.regions.SpikeArrayRegion`, our own
 layout, docs/regions.md): SYSTEM, SPIKE_ARRAY_PARAMS (keys and the (tick, source)
 pairs, sorted), PROVENANCE.
 
@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 
 from spinn_emu.core.app_core import KernelError
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
 
 from .neuron_core import RegionReader
 from .recording import RecordingKernel

@@ -5,12 +5,12 @@ moved into the batch's arenas (and their pinned recording with them)."""
 import numpy as np
 
 from spinn_emu.core.batch import CoreBatch
-from spinn_emu.protocol import sdram_layout as L
+from host_tools.mapping import rules
 from spinn_emu.router.mc import FLAG_SHIFT
 from tests.spinn_emu.core.kernels import test_neuron_core as NC
 from tests.spinn_emu.core.kernels import test_poisson_core as PC
 
-S = L.Synapse
+S = rules.Synapse
 N = 40
 TICKS = 300
 
@@ -30,8 +30,8 @@ def _neuron_regions():
     params = [dict(v=-65.0, v_rest=-65.0, cm=1.0, tau_m=20.0, i_offset=0.4 + 0.02 * i,
                    v_reset=-70.0, tau_refrac=2.0, v_thresh=-50.0, tau_syn_E=5.0, isyn_exc=0.0,
                    tau_syn_I=5.0, isyn_inh=0.0) for i in range(N)]
-    own = L.SynapticSource(NC.KEY, NC.MASK, rows=[[S((i + 1) % N, 300, 1, 0)] for i in range(N)])
-    pois = L.SynapticSource(PC.KEY, NC.MASK, n_neurons=3,
+    own = rules.SynapticSource(NC.KEY, NC.MASK, rows=[[S((i + 1) % N, 300, 1, 0)] for i in range(N)])
+    pois = rules.SynapticSource(PC.KEY, NC.MASK, n_neurons=3,
                             rows=[[S(j, 200, 2, 0) for j in range(0, N, 3)]] * 3)
     return NC.network(params, [own, pois], rates=NC.ALL)
 

@@ -54,7 +54,7 @@ def test_a_run_uses_the_batch_made_while_its_cores_waited_in_sync0(chip):
     it made a real-time run start tens of ms late), and kept for their next run."""
     from spinn_emu.core.aplx import kernel_class
     from tests.spinn_emu.core.test_batch import _neuron_regions
-    from spinn_emu.protocol import sdram_layout as L
+    from spinn_emu.protocol import regions as L
     core = chip.cores[2]
     regions = _neuron_regions()
     base = chip.sdram_heap.alloc(L.layout_regions(0, regions).total_size + 16, 30)

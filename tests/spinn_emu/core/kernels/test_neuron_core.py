@@ -18,10 +18,11 @@ from spinn_emu.core.kernels.neuron_core import IzkNeuronCore, LifNeuronCore
 from spinn_emu.core.tick_kernel import PacketSink
 from spinn_emu.memory import Memory, SarkHeap
 from spinn_emu.golden import DEFAULT_DIR as GOLDEN     # the project's own set, tests/golden
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
+from host_tools.mapping import rules
 
 R = L.PopulationRegion
-S = L.Synapse
+S = rules.Synapse
 BASE = 0x61000000
 KEY = 0x00010000            # this core's neurons: KEY + (i << 4) | colour
 SRC = 0x00020000            # a remote source population
@@ -57,13 +58,13 @@ def network(neurons, sources=(), *, model="lif", shifts=(5, 5), rates=None, rec_
             max_delay=16, ncb=4, key=KEY, buffer=256, space=1 << 16, n_channels=5,
             max_atoms=256, regions=None):
     n = len(neurons)
-    pt, mat = L.build_synaptic_data(list(sources), max_atoms_per_core=max_atoms,
+    pt, mat = rules.build_synaptic_data(list(sources), max_atoms_per_core=max_atoms,
                                     max_delay_slots=max_delay)
     build = L.build_lif_params if model == "lif" else L.build_izk_params
     out = {
         R.SYSTEM: L.build_system_region(model, pacing=L.PACING_FAST),
         R.CORE_PARAMS: L.build_core_params(
-            n, shifts, None if key is None else L.neuron_keys(key, n, ncb), ncb, max_atoms),
+            n, shifts, None if key is None else rules.neuron_keys(key, n, ncb), ncb, max_atoms),
         R.NEURON_PARAMS: build(neurons),
         R.CURRENT_SOURCE_PARAMS: L.build_current_source_params(),
         R.SYNAPSE_PARAMS: L.build_synapse_params(shifts, max_delay, max_atoms,
@@ -133,7 +134,7 @@ def test_kernels_are_registered():
 def test_spike_reaches_neuron_1_with_a_one_tick_delay():
     neurons = [dict(i_offset=2.0), dict()]
     w = 1000
-    src = L.SynapticSource(KEY, MASK, rows=[[S(1, w, 1, 0)], []])
+    src = rules.SynapticSource(KEY, MASK, rows=[[S(1, w, 1, 0)], []])
     k, core, lay = make(network(neurons, [src], rates=ALL))
     assert core.iobuf[0].startswith("lif: 2 neurons (peak 256), 2 synapse types, shifts [5, 5]")
 
@@ -212,7 +213,7 @@ def test_izk_core_matches_izk_tick_and_records_u():
 # --- ring buffer: saturation, lateness, keys ------------------------------------------------
 
 def test_saturation_is_clamped_and_counted():
-    src = L.SynapticSource(SRC, MASK, rows=[[S(0, 0x8000, 2, 0)] * 3])
+    src = rules.SynapticSource(SRC, MASK, rows=[[S(0, 0x8000, 2, 0)] * 3])
     k, core, lay = make(network([{}], [src]))
     step(k, 0, [(SRC | 0,)])
     idx = ring_index(2, 0, 0)
@@ -233,7 +234,7 @@ def test_saturation_is_clamped_and_counted():
 
 def test_colour_lateness_shifts_the_slot_and_skips_short_delays():
     delays = [1, 2, 3, 5, 16]
-    src = L.SynapticSource(SRC, MASK, rows=[[S(j, 100 + j, d, 0) for j, d in enumerate(delays)]])
+    src = rules.SynapticSource(SRC, MASK, rows=[[S(j, 100 + j, d, 0) for j, d in enumerate(delays)]])
     k, core, lay = make(network([{}] * 5, [src]))
     for t in range(11):
         step(k, t, [(SRC | ((10 - 2) & 15),)] if t == 10 else ())
@@ -259,14 +260,14 @@ def test_colour_lateness_shifts_the_slot_and_skips_short_delays():
 
 
 def test_lateness_wraps_through_the_colour_mask():
-    src = L.SynapticSource(SRC, MASK, rows=[[S(0, 7, 3, 0)]])
+    src = rules.SynapticSource(SRC, MASK, rows=[[S(0, 7, 3, 0)]])
     k, _, _ = make(network([{}], [src]))
     step(k, 0)
     step(k, 1, [(SRC | 15,)])                        # sent at tick -1 (colour 15): late by 2
     assert int(np.nonzero(k.ring)[0][0]) == ring_index(2, 0, 0)
     assert k.provenance()["max_late_spike"] == 2
     # a source without colour bits is never late
-    src0 = L.SynapticSource(SRC, MASK, rows=[[S(0, 7, 1, 0)], [S(0, 9, 1, 1)]], n_colour_bits=0)
+    src0 = rules.SynapticSource(SRC, MASK, rows=[[S(0, 7, 1, 0)], [S(0, 9, 1, 1)]], n_colour_bits=0)
     k, _, _ = make(network([{}], [src0]))
     for t in range(5):
         step(k, t, [(SRC | 1,)] if t == 4 else ())
@@ -278,7 +279,7 @@ def test_core_index_bits_select_the_source_row():
     # source: 4 cores x 16 neurons; key | core (11:8) | neuron (7:4) | colour (3:0)
     rows = [[] for _ in range(64)]
     rows[35] = [S(1, 77, 1, 0)]                      # core 2, neuron 3
-    src = L.SynapticSource(0x00030000, 0xFFFFF000, rows=rows, n_neurons=16, core_mask=0xF,
+    src = rules.SynapticSource(0x00030000, 0xFFFFF000, rows=rows, n_neurons=16, core_mask=0xF,
                            mask_shift=8)
     k, _, _ = make(network([{}, {}], [src]))
     step(k, 0, [(0x00030000 | (2 << 8) | (3 << 4),), (0x00030000 | (2 << 8) | (4 << 4),),
@@ -299,7 +300,7 @@ def test_unmatched_keys_and_invalid_addresses_are_counted():
 
 
 def test_input_buffer_overflow():
-    src = L.SynapticSource(SRC, MASK, rows=[[S(0, 1, 1, 0)]])
+    src = rules.SynapticSource(SRC, MASK, rows=[[S(0, 1, 1, 0)]])
     k, _, _ = make(network([{}], [src]))
     step(k, 0, [(SRC, 300)])                       # a payload packet: 300 copies of the key
     p = k.provenance()
@@ -458,7 +459,7 @@ def test_golden_drive_through_rows_and_ring_buffer(model, rel):
     assert build([case["params"]], 1, case.get("dt_ms", 1.0)) == case["host_param_words"]
     rows = ([[S(0, w, 1, 0)] if w else [] for w in w_exc]
             + [[S(0, w, 1, 1)] if w else [] for w in w_inh])
-    src = L.SynapticSource(SRC, MASK, rows=rows)
+    src = rules.SynapticSource(SRC, MASK, rows=rows)
     rates = dict(ALL, **({"u": 1} if model == "izk" else {}))
     k, core, lay = make(network([case["params"]], [src], model=model, rates=rates,
                                 shifts=(inp["shift_exc"], inp["shift_inh"]), n_channels=6),
@@ -497,7 +498,7 @@ def test_lif_image_on_a_chip(tmp_path, bad):
     chip = lone_chip(ChipConfig(1, 1, str(tmp_path), booted=True))
     try:
         p, app = 3, 30
-        src = L.SynapticSource(SRC, MASK, rows=[[S(0, 5, 1, 0)]])
+        src = rules.SynapticSource(SRC, MASK, rows=[[S(0, 5, 1, 0)]])
         regs = network([{}, {}], [src], rates=ALL,
                        regions={R.SYNAPSE_PARAMS: L.build_synapse_params((4, 5))} if bad else None)
         size = L.layout_regions(0, regs).total_size

@@ -15,7 +15,8 @@ from spinn_emu.core.kernels.poisson_core import PoissonSourceCore
 from spinn_emu.core.tick_kernel import PacketSink
 from spinn_emu.memory import Memory, SarkHeap
 from spinn_emu.golden import DEFAULT_DIR as GOLDEN     # the project's own set, tests/golden
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
+from host_tools.mapping import rules
 
 R = L.PoissonRegion
 BASE = 0x61000000
@@ -48,7 +49,7 @@ def regions(sources, *, seed=7, keys=True, ncb=4, expander=True, mask=0, space=1
     out = {
         R.SYSTEM: L.build_system_region("poisson", pacing=L.PACING_FAST),
         R.POISSON_PARAMS: L.build_poisson_params(
-            n, L.mars_kiss_seed(seed), keys=L.neuron_keys(KEY, n, ncb) if keys else None,
+            n, L.mars_kiss_seed(seed), keys=rules.neuron_keys(KEY, n, ncb) if keys else None,
             set_rate_neuron_id_mask=mask, max_spikes_per_tick=max_spikes, n_colour_bits=ncb),
         R.RATES: 4 * (2 + 6 * max(len(s) for s in sources)) * n,   # filled by the expander
         R.SPIKE_HISTORY: L.build_recording_header([space]),
@@ -140,7 +141,7 @@ def test_golden_traces_through_the_regions():
         n = len(inp["rates_hz"])
         raw = L.build_poisson_params(
             n, L.mars_kiss_seed(inp["numpy_seed"]), keys=[(i + 1) << 8 for i in range(n)],
-            max_spikes_per_tick=L.poisson_max_spikes_per_tick(max(inp["rates_hz"])))
+            max_spikes_per_tick=rules.poisson_max_spikes_per_tick(max(inp["rates_hz"])))
         assert list(np.frombuffer(raw[:56], "<u4")) == inp["host_global_words"], f.name
         regs = regions([[(r, 0.0, None)] for r in inp["rates_hz"]], seed=inp["numpy_seed"],
                        changes={R.POISSON_PARAMS: raw})

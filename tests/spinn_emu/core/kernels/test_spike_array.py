@@ -7,7 +7,7 @@ from spinn_emu.core.app_core import KernelError
 from spinn_emu.core.batch import CoreBatch
 from spinn_emu.core.kernels.spike_array import SpikeSourceArrayCore
 from spinn_emu.core.tick_kernel import PacketSink
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
 from tests.spinn_emu.core.kernels.test_neuron_core import load
 from tests.spinn_emu.core.test_batch import Slot
 

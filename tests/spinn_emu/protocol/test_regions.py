@@ -10,7 +10,8 @@ import pytest
 from spinn_emu.core.kernels import izk as Z
 from spinn_emu.core.kernels import lif as LIF
 from spinn_emu.core.kernels import poisson as P
-from spinn_emu.protocol import sdram_layout as L
+from spinn_emu.protocol import regions as L
+from host_tools.mapping import rules
 from spinn_emu.protocol.errors import ProtocolError
 
 
@@ -115,7 +116,7 @@ def test_system_region_golden_and_round_trip():
 # --- core params / synapse params -------------------------------------------------------
 
 def test_core_params_golden():
-    keys = L.neuron_keys(0x00010000, 2, 4)
+    keys = rules.neuron_keys(0x00010000, 2, 4)
     assert keys == [0x00010000, 0x00010010]
     raw = L.build_core_params(2, (5, 6), keys)
     assert raw == words(1, 2, 256, 4, 2, 5, 6, 0x00010000, 0x00010010)
@@ -137,7 +138,7 @@ def test_core_params_golden():
     (lambda w: w.pop(), "at least 9"),
 ])
 def test_core_params_refusals(mutate, why):
-    w = u32s(L.build_core_params(2, (5, 5), L.neuron_keys(0x00010000, 2)))
+    w = u32s(L.build_core_params(2, (5, 5), rules.neuron_keys(0x00010000, 2)))
     mutate(w)
     with pytest.raises(ProtocolError, match=why):
         L.parse_core_params(words(*w))
@@ -160,9 +161,9 @@ def test_synapse_params_golden():
 
 def test_ring_buffer_shift_rule():
     # chip-and-kernels §3.5 example: 100 x 1 nA -> shift 7, weight 1 nA -> 256
-    assert L.ring_buffer_shift(100) == 7
-    assert L.weight_to_int(1.0, 7) == 256
-    assert [L.ring_buffer_shift(w) for w in (0, 1, 3, 4)] == [0, 1, 2, 3]
+    assert rules.ring_buffer_shift(100) == 7
+    assert rules.weight_to_int(1.0, 7) == 256
+    assert [rules.ring_buffer_shift(w) for w in (0, 1, 3, 4)] == [0, 1, 2, 3]
     assert L.get_n_bits(0) == 0 and L.get_n_bits(1) == 1 and L.get_n_bits(16) == 4
     assert L.get_n_bits(17) == 5 and L.get_n_bits(256) == 8
 
@@ -249,11 +250,11 @@ def test_fixed_synapse_word_golden():
 
 
 def test_build_synaptic_data_layout():
-    s = L.Synapse
-    a = L.SynapticSource(0x00020000, 0xFFFF0000, rows=[[s(1, 10, 2, 0), s(0, 11, 1, 1)], []])
-    b = L.SynapticSource(0x00010000, 0xFFFF0000, rows=[[s(2, 5)]] * 3)
-    b2 = L.SynapticSource(0x00010000, 0xFFFF0000, rows=[[], [], [s(3, 7)]])   # same source
-    pt_raw, mat_raw = L.build_synaptic_data([a, b, b2])
+    s = rules.Synapse
+    a = rules.SynapticSource(0x00020000, 0xFFFF0000, rows=[[s(1, 10, 2, 0), s(0, 11, 1, 1)], []])
+    b = rules.SynapticSource(0x00010000, 0xFFFF0000, rows=[[s(2, 5)]] * 3)
+    b2 = rules.SynapticSource(0x00010000, 0xFFFF0000, rows=[[], [], [s(3, 7)]])   # same source
+    pt_raw, mat_raw = rules.build_synaptic_data([a, b, b2])
     t = L.parse_pop_table(pt_raw)
     assert list(t.key) == [0x00010000, 0x00020000]
     assert list(t.count) == [2, 1] and list(t.start) == [0, 2]
@@ -267,7 +268,7 @@ def test_build_synaptic_data_layout():
     o = int(t.addr_offset[1]) // 4                   # b2, row 2
     assert m[o + 8:o + 12] == [0, 1, 0, (7 << 16) | (1 << 9) | 3]
     with pytest.raises(ProtocolError, match="exceeds POP_TABLE_MAX_ROW_LENGTH"):
-        L.build_synaptic_data([L.SynapticSource(0, 0, rows=[[s(0, 1)] * 257])])
+        rules.build_synaptic_data([rules.SynapticSource(0, 0, rows=[[s(0, 1)] * 257])])
 
 
 # --- recording ----------------------------------------------------------------------------
@@ -333,7 +334,7 @@ def test_poisson_params_match_the_golden_host_words():
     seed = L.mars_kiss_seed(101)
     assert seed == [2217915231, 2373142027, 2450998609, 597902827]
     raw = L.build_poisson_params(4, seed, keys=[(i + 1) << 8 for i in range(4)],
-                                 max_spikes_per_tick=L.poisson_max_spikes_per_tick(0.5))
+                                 max_spikes_per_tick=rules.poisson_max_spikes_per_tick(0.5))
     assert u32s(raw) == [1, 0, 4294967, 65536, 328, 327680, 0, 4, 1, 4, *seed,
                          0x100, 0x200, 0x300, 0x400]
     g = L.parse_poisson_params(raw)
@@ -347,7 +348,7 @@ def test_mars_kiss_seed_and_max_spikes_match_the_kernel_and_goldens():
         assert L.mars_kiss_seed(s) == P.create_mars_kiss_seed(s)
     # host_global_words[8] of the golden Poisson cases
     for rate, m in ((0.5, 1), (30, 2), (300, 4), (5000, 14), (20000, 36)):
-        assert L.poisson_max_spikes_per_tick(rate) == m
+        assert rules.poisson_max_spikes_per_tick(rate) == m
 
 
 def test_poisson_rates_and_expander():

@@ -1,0 +1,88 @@
+"""The SYSTEM region (every kernel): FEC's simulation header and our timing contract."""
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+
+from construct import Int32ul, Struct
+
+from spinn_emu.protocol.errors import ProtocolError
+
+
+# ---------------------------------------------------------------------------
+# SYSTEM region (both kernels): FEC's simulation header + our timing contract
+# ---------------------------------------------------------------------------
+
+PACING_REAL_TIME = 0
+PACING_FAST = 1
+#: spinnman ``SDP_PORTS.RUNNING_COMMAND_SDP_PORT`` (3; INPUT_BUFFERING is 1, OUTPUT_BUFFERING
+#: 2): FEC's simulation control port, also what the app core listens on
+RUNNING_COMMAND_SDP_PORT = 3
+
+SystemStruct = Struct(
+    # -- FEC simulation_utilities.get_simulation_header_array (3 words) --
+    "application_magic_number" / Int32ul,   # 0 first 32 bits of md5(binary name)
+    "timer_period_us" / Int32ul,            # 4 hardware timer period = dt_us * time_scale_factor
+    "control_sdp_port" / Int32ul,           # 8 RUNNING_COMMAND_SDP_PORT (3)
+    # -- ours (FEC's C struct has an unused 4th word here; the 7.4.1 host writes 3) --
+    "time_scale_factor" / Int32ul,          # 12 >= 1; dt_us = timer_period_us / tsf
+    "run_ticks" / Int32ul,                  # 16 0 = run until stopped
+    "pacing" / Int32ul,                     # 20 0 real time, 1 as fast as possible
+)
+SYSTEM_REGION_SIZE = SystemStruct.sizeof()   #: 24 bytes
+
+
+def application_magic(kernel: str) -> int:
+    """Our ``application_magic_number``: first 32 bits of md5(kernel name), the rule FEC
+    applies to the binary name (``pacman.utilities.utility_calls.md5``)."""
+    return int(hashlib.md5(kernel.encode()).hexdigest()[:8], 16)
+
+
+@dataclass(frozen=True)
+class SystemConfig:
+    application_magic_number: int
+    timer_period_us: int
+    control_sdp_port: int
+    time_scale_factor: int
+    run_ticks: int
+    pacing: int
+
+    @property
+    def dt_us(self) -> float:
+        return self.timer_period_us / self.time_scale_factor
+
+
+def build_system_region(kernel: str, timer_period_us: int = 1000, time_scale_factor: int = 1,
+                        run_ticks: int = 0, pacing: int = PACING_REAL_TIME) -> bytes:
+    """The SYSTEM region for ``kernel`` ("lif", "izk", "poisson").
+
+    ``timer_period_us`` is FEC's hardware timer period, i.e. the simulation time step in
+    µs already multiplied by ``time_scale_factor`` (wall-clock µs per tick in real time).
+    """
+    if time_scale_factor < 1 or timer_period_us < 1:
+        raise ProtocolError("timer_period_us and time_scale_factor must be >= 1")
+    if pacing not in (PACING_REAL_TIME, PACING_FAST):
+        raise ProtocolError(f"pacing {pacing} is neither 0 (real time) nor 1 (fast)")
+    return SystemStruct.build(dict(
+        application_magic_number=application_magic(kernel), timer_period_us=timer_period_us,
+        control_sdp_port=RUNNING_COMMAND_SDP_PORT, time_scale_factor=time_scale_factor,
+        run_ticks=run_ticks, pacing=pacing))
+
+
+def parse_system_region(raw, kernel: str | None = None) -> SystemConfig:
+    raw = bytes(raw)
+    if len(raw) < SYSTEM_REGION_SIZE:
+        raise ProtocolError(f"system region: {len(raw)} bytes, {SYSTEM_REGION_SIZE} needed "
+                            "(FEC's 3-word header + time_scale_factor, run_ticks, pacing)")
+    s = SystemStruct.parse(raw[:SYSTEM_REGION_SIZE])
+    if kernel is not None and s.application_magic_number != application_magic(kernel):
+        raise ProtocolError(f"system region application magic 0x{s.application_magic_number:08x}"
+                            f" is not {kernel!r}'s 0x{application_magic(kernel):08x}")
+    if s.timer_period_us == 0:
+        raise ProtocolError("system region: timer period 0")
+    if s.time_scale_factor == 0:
+        raise ProtocolError("system region: time_scale_factor 0")
+    if s.pacing not in (PACING_REAL_TIME, PACING_FAST):
+        raise ProtocolError(f"system region: pacing {s.pacing} is neither 0 nor 1")
+    return SystemConfig(s.application_magic_number, s.timer_period_us, s.control_sdp_port,
+                        s.time_scale_factor, s.run_ticks, s.pacing)
