@@ -18,6 +18,7 @@ from host_tools.network import NetworkError
 from host_tools.transport import ScpConnection, ScpError
 
 APP_ID = 30
+IDLE = 15                               # CpuState.CPU_STATE_IDLE
 LIVE_FILE = "spinn_host_live.json"      # the live endpoints `load` writes
 #: the router's 16 diagnostic counters as SARK sets them up (spinnman router_diagnostics)
 COUNTERS = ("local_multicast", "external_multicast", "local_p2p", "external_p2p",
@@ -66,7 +67,10 @@ def _map(conn, net, args, run_ticks):
     t0 = time.monotonic()
     pacing = L.PACING_REAL_TIME if getattr(args, "realtime", False) else L.PACING_FAST
     m = map_network(net, machine, run_ticks=run_ticks, pacing=pacing, placer=args.placer,
-                    router_entries={c: i.largest_rtr_block for c, i in infos.items()})
+                    router_entries={c: i.largest_rtr_block for c, i in infos.items()},
+                    sdram={c: i.largest_sdram_block for c, i in infos.items()},
+                    busy_cores={c: [p for p, st in enumerate(i.core_states)
+                                    if p and st != IDLE] for c, i in infos.items()})
     _progress(f"mapped {sum(p.size for p in net.populations)} neurons, {m.n_synapses} "
               f"synapses onto {len(m.slices)} cores of {len(machine.chips)} chips in "
               f"{time.monotonic() - t0:.1f} s")

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from host_tools.mapping import regions as rg
+from host_tools.network import NetworkError
 from host_tools.mapping.keys import allocate_keys
 from host_tools.mapping.minimise import minimise
 from host_tools.mapping.partition import partition
@@ -54,9 +55,11 @@ class Mapping:
 
 def map_network(network, machine, *, run_ticks=0, pacing=None, placer="spread",
                 router_entries=None, time_scale_factor=1, live_tag=1, max_atoms=None,
-                entries_per_neuron=False):
+                entries_per_neuron=False, sdram=None, busy_cores=None):
     """Run the pipeline. ``router_entries``: {chip: free entries} from discovery
-    (default ROUTER_ENTRIES each); ``run_ticks`` 0 runs until stopped.
+    (default ROUTER_ENTRIES each), ``sdram``: {chip: largest free SDRAM block} (each
+    core's regions are one block; checked when given), ``busy_cores``: {chip: cores
+    another application holds}; ``run_ticks`` 0 runs until stopped.
     ``entries_per_neuron`` routes each neuron's key with an entry of its own (as a
     naive router would), not one per slice: tables then need minimising (the tests
     use it to exercise minimisation on a board whose 63 cores never need 1,024
@@ -64,7 +67,7 @@ def map_network(network, machine, *, run_ticks=0, pacing=None, placer="spread",
     network.validate()
     slices = partition(network, max_atoms)
     live = any(p.live_output for p in network.populations)
-    placements, gatherer = place(slices, machine, placer, live)
+    placements, gatherer = place(slices, machine, placer, live, busy_cores)
     keys = allocate_keys(slices)
     by_pop = {}
     for s in slices:
@@ -141,8 +144,28 @@ def map_network(network, machine, *, run_ticks=0, pacing=None, placer="spread",
             s, keys[s.index], params[s.pop.label], blocks.get(s.index, []),
             shifts.get(s.pop.label, (0, 0)), run_ticks=run_ticks, pacing=pacing,
             time_scale_factor=time_scale_factor, seed=network.seed)
+    if sdram:
+        _check_sdram(slices, placements, regions, sdram)
     return Mapping(network, machine, slices, placements, keys, tables, regions, gatherer,
                    shifts, n_syn, raw, live_tag)
+
+
+def _check_sdram(slices, placements, regions, sdram):
+    """Each core's regions must fit the chip's largest free block, and all of a
+    chip's cores its free SDRAM (an estimate: blocks are not merged)."""
+    from spinn_emu.protocol.regions import layout_regions
+    per_chip = {}
+    for s in slices:
+        chip = placements[s.index][0]
+        size = layout_regions(0, regions[s.index]).total_size + 16
+        if size > sdram.get(chip, 1 << 62):
+            raise NetworkError(f"slice {s.label} needs {size} bytes of SDRAM; chip {chip} "
+                               f"has a largest free block of {sdram[chip]}")
+        per_chip[chip] = per_chip.get(chip, 0) + size
+    for chip, need in per_chip.items():
+        if need > sdram.get(chip, 1 << 62):
+            raise NetworkError(f"chip {chip}: its cores need {need} bytes of SDRAM, "
+                               f"{sdram[chip]} are free (place with fewer cores per chip)")
 
 
 def _defaulted(nets, machine):

@@ -41,15 +41,17 @@ def hop_distances(machine, src):
     return dist
 
 
-def free_cores(machine, chip):
-    dead = set(machine.dead_cores.get(chip, ()))
+def free_cores(machine, chip, busy=()):
+    dead = set(machine.dead_cores.get(chip, ())) | set(busy)
     return [p for p in range(1, machine.cores_per_chip) if p not in dead]
 
 
-def place(slices, machine, strategy="spread", live_output=False):
+def place(slices, machine, strategy="spread", live_output=False, busy=None):
+    """``busy``: {chip: cores} in use already (another application), as discovery
+    reports them (CMD_INFO core states); they are left alone like dead ones."""
     if strategy not in STRATEGIES:
         raise NetworkError(f"placer {strategy!r} is not one of {', '.join(STRATEGIES)}")
-    free = {c: free_cores(machine, c) for c in machine.chips}
+    free = {c: free_cores(machine, c, (busy or {}).get(c, ())) for c in machine.chips}
     eth = machine.eth_chip
     placements = {}
 

@@ -275,3 +275,13 @@ def test_pairs_of_steps_compose(tmp_path):
         used = list(m.placements.values()) + [m.gatherer]
         assert len(set(used)) == len(used)
         assert all(len(t) <= 1023 for t in m.tables.values())
+
+
+def test_busy_cores_are_left_alone_and_sdram_is_checked():
+    net = lsm_like()
+    busy = {(0, 0): list(range(1, 17))}                  # another application holds (0,0)
+    m = map_network(net, Machine.spinn3(), busy_cores=busy)
+    assert all(m.where(s)[0] != (0, 0) or m.where(s)[1] == 17 for s in m.slices)
+    with pytest.raises(NetworkError, match=r"needs \d+ bytes of SDRAM; chip \(\d, \d\) has a "
+                                           r"largest free block of 1000"):
+        map_network(net, Machine.spinn3(), sdram={c: 1000 for c in Machine.spinn3().chips})
