@@ -22,14 +22,17 @@ import threading
 import time
 from dataclasses import dataclass, field
 
-from spinn_emu.protocol.eieio import decode_eieio
+from spinn_emu.protocol.eieio import EieioData, EieioType, decode_eieio, encode_eieio_data
+from spinn_emu.protocol.fixed_encoding import s1615
 from spinn_emu.protocol.errors import ProtocolError
 from host_tools import controller as ctl
+from host_tools.mapping.partition import RATES_SUFFIX
 from host_tools.transport import ScpConnection
 
 FIRST_PORT = 12345          # reverse IP tag ports given to injectors without a port
 FIRST_REVERSE_TAG = 2       # tags 2.. for injectors (tag 1: the live output)
 MAX_IDS_PER_PACKET = 127    # 16-bit ids in one EIEIO data packet (256-byte SDP limit)
+MAX_RATE_CHANGES_PER_PACKET = 31   # (32-bit key, 32-bit payload) pairs in one
 
 
 @dataclass
@@ -130,6 +133,25 @@ class LiveConnection:
             chunk = ids[a:a + MAX_IDS_PER_PACKET]
             self.sock.sendto(struct.pack(f"<BB{len(chunk)}H", len(chunk), 0, *chunk),
                              (self.host, port))
+
+    def set_rates(self, population, rates):
+        """Change the rates of Poisson ``population`` (``live_rates = true``) now:
+        ``rates`` {source id: Hz}. One EIEIO KEY_PAYLOAD_32 packet per 31 changes to its
+        rate-control injector, which sends each as an MC packet whose payload is the
+        rate in s16.15 (sPyNNaker's live Poisson control, chip-and-kernels §5)."""
+        label = population + RATES_SUFFIX
+        port = self.ports.get(label)
+        if port is None:
+            raise KeyError(f"{population!r} is not a Poisson population with live_rates")
+        items = sorted((int(i), float(r)) for i, r in dict(rates).items())
+        bad = [i for i, _ in items if not 0 <= i < self._sizes[label]]
+        if bad:
+            raise ValueError(f"{population}: source {bad[0]} outside 0..{self._sizes[label] - 1}")
+        for a in range(0, len(items), MAX_RATE_CHANGES_PER_PACKET):
+            chunk = items[a:a + MAX_RATE_CHANGES_PER_PACKET]
+            msg = EieioData(EieioType.KEY_PAYLOAD_32_BIT, tuple(i for i, _ in chunk),
+                            tuple(s1615(r) & 0xFFFFFFFF for _, r in chunk))
+            self.sock.sendto(encode_eieio_data(msg), (self.host, port))
 
     # --- out ----------------------------------------------------------------------
     def _spikes(self, raw):

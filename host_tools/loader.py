@@ -66,8 +66,10 @@ def population_regions(model, neurons, *, base_key, sources=(), shifts=(5, 5),
 
 
 def poisson_regions(rates_hz, *, base_key, seed, run_ticks=0, pacing=None,
-                    timer_period_us=1000, record_space=1 << 20, n_colour_bits=4):
-    """Regions of a poisson core: one constant rate per source, from tick 0."""
+                    timer_period_us=1000, record_space=1 << 20, n_colour_bits=4,
+                    set_rate_mask=0, first_source_id=0, max_rate=None):
+    """Regions of a poisson core: one constant rate per source, from tick 0 (changed
+    live by rate packets when ``set_rate_mask`` is given; ``max_rate`` bounds them)."""
     from spinn_emu.protocol import regions as L
     from host_tools.mapping import rules
     R = L.PoissonRegion
@@ -78,7 +80,9 @@ def poisson_regions(rates_hz, *, base_key, seed, run_ticks=0, pacing=None,
                                         L.PACING_REAL_TIME if pacing is None else pacing),
         R.POISSON_PARAMS: L.build_poisson_params(
             n, L.mars_kiss_seed(seed), keys=rules.neuron_keys(base_key, n, n_colour_bits),
-            max_spikes_per_tick=rules.poisson_max_spikes_per_tick(max(rates_hz, default=0)),
+            max_spikes_per_tick=rules.poisson_max_spikes_per_tick(
+                max(list(rates_hz) + [max_rate or 0], default=0)),
+            set_rate_neuron_id_mask=set_rate_mask, first_source_id=first_source_id,
             n_colour_bits=n_colour_bits),
         R.RATES: 4 * (2 + 6) * n,
         R.EXPANDER: L.build_poisson_expander(sources),

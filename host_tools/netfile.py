@@ -39,7 +39,7 @@ class NetworkFileError(ValueError):
 
 
 _POP_KEYS = {"label", "model", "size", "params", "initial", "rate", "spike_times", "record",
-             "live_output", "port", "incoming_spike_buffer_size"}
+             "live_output", "port", "incoming_spike_buffer_size", "live_rates", "max_rate"}
 _PROJ_KEYS = {"pre", "post", "connector", "weight", "delay", "receptor", "label"}
 
 
@@ -99,7 +99,10 @@ def parse_network(doc, name="<network>"):
                 live_output=_typed(p.get("live_output", False), bool, f"{where}.live_output",
                                    fail),
                 port=p.get("port"),
-                incoming_spike_buffer_size=p.get("incoming_spike_buffer_size", 256)))
+                incoming_spike_buffer_size=p.get("incoming_spike_buffer_size", 256),
+                live_rates=_typed(p.get("live_rates", False), bool, f"{where}.live_rates", fail),
+                max_rate=(None if p.get("max_rate") is None else
+                          float(_typed(p["max_rate"], (int, float), f"{where}.max_rate", fail)))))
         except NetworkError as e:
             fail(where, str(e))
     for k, pr in enumerate(doc.get("projection", [])):

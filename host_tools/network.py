@@ -239,6 +239,9 @@ class Population:
     live_output: bool = False                        # its spikes go to the live gatherer
     port: int = None                                 # injector: UDP port (reverse IP tag)
     incoming_spike_buffer_size: int = 256            # lif / izk: sPyNNaker's, per core
+    live_rates: bool = False                         # poisson: rates changeable while running
+    max_rate: float = None                           # poisson: the top rate (Hz) live changes
+                                                     # may set (the ring-buffer shift bound)
 
     def recorded(self, var):
         """Neuron ids recorded for ``var`` (sorted), or an empty array."""
@@ -325,6 +328,8 @@ class Network:
             if not isinstance(p.incoming_spike_buffer_size, int) or not (
                     1 <= p.incoming_spike_buffer_size <= 1 << 16):
                 raise NetworkError(f"{where}: incoming_spike_buffer_size must be 1..65536")
+            if (p.live_rates or p.max_rate is not None) and p.model != "poisson":
+                raise NetworkError(f"{where}: live_rates / max_rate are for poisson populations")
             if p.model == "injector" and p.port is not None and not 1 <= p.port <= 65535:
                 raise NetworkError(f"{where}: port {p.port} is not a UDP port")
         for k, pr in enumerate(self.projections):

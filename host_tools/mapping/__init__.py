@@ -112,6 +112,9 @@ def map_network(network, machine, *, run_ticks=0, pacing=None, placer="spread",
     for s in slices:
         if s.pop.live_output:
             targets[s.index].add(gatherer)
+        controlled = getattr(s.pop, "controls", None)
+        if controlled is not None:                 # rate changes to the Poisson cores
+            targets[s.index] |= {placements[q.index] for q in by_pop[controlled]}
 
     # routing: one net per source slice that reaches anything
     nets = []
@@ -140,6 +143,8 @@ def map_network(network, machine, *, run_ticks=0, pacing=None, placer="spread",
     pops_rng = np.random.default_rng([network.seed, 0])
     params = {p.label: rg.neuron_parameters(p, pops_rng) for p in network.populations}
     for s in slices:
+        if s.pop.label not in params:
+            params[s.pop.label] = {}                 # a rate-control injector
         regions[s.index] = rg.slice_regions(
             s, keys[s.index], params[s.pop.label], blocks.get(s.index, []),
             shifts.get(s.pop.label, (0, 0)), run_ticks=run_ticks, pacing=pacing,

@@ -52,7 +52,13 @@ def atoms_per_core(model, max_atoms=None):
     return n
 
 
+RATES_SUFFIX = ":rates"          # the rate-control injector of a live_rates Poisson population
+
+
 def partition(network, max_atoms=None):
+    """... and for each Poisson population with ``live_rates`` one more slice: the
+    injector that carries rate changes to its cores (``label:rates``, ``controls`` =
+    the population), as sPyNNaker's live Poisson control."""
     slices = []
     for p in network.populations:
         if p.model == "injector":
@@ -64,4 +70,11 @@ def partition(network, max_atoms=None):
             step = atoms_per_core(p.model, max_atoms)
         for lo in range(0, p.size, step):
             slices.append(Slice(p, lo, min(p.size, lo + step), len(slices)))
+        if p.model == "poisson" and p.live_rates:
+            if p.size > MAX_INJECTOR_IDS:
+                raise NetworkError(f"population {p.label}: live rates for at most "
+                                   f"{MAX_INJECTOR_IDS} sources")
+            ctl = Population(p.label + RATES_SUFFIX, "injector", p.size)
+            ctl.controls = p.label
+            slices.append(Slice(ctl, 0, p.size, len(slices)))
     return slices

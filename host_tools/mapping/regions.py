@@ -12,7 +12,10 @@ from spinn_emu.protocol import regions as L
 from spinn_emu.protocol.live_io import InjectorConfig
 from host_tools.loader import poisson_regions, population_regions
 from host_tools.mapping.synapses import synaptic_data
+from host_tools.mapping.keys import KEY_SHIFT
 from host_tools.network import DEFAULTS, INITIAL, NetworkError, values
+
+RATE_ID_MASK = (1 << KEY_SHIFT) - 1        # the source id bits of a rate-control key
 
 
 def neuron_parameters(pop, rng):
@@ -60,9 +63,13 @@ def slice_regions(s, key, params, blocks, shifts, *, run_ticks=0, pacing=None,
             synaptic_data=synaptic_data(blocks) if blocks else None, record_ids=ids,
             incoming_spike_buffer_size=pop.incoming_spike_buffer_size)
     if pop.model == "poisson":
+        # live rates: a change is an MC packet with payload from the control injector,
+        # key = its base + source id; the core takes id = key & mask - first id
         return poisson_regions(params["rate"][s.lo:s.hi].tolist(), base_key=base,
                                seed=seed * 1000 + s.index, run_ticks=run_ticks,
-                               pacing=pacing, timer_period_us=period, n_colour_bits=colour)
+                               pacing=pacing, timer_period_us=period, n_colour_bits=colour,
+                               set_rate_mask=RATE_ID_MASK if pop.live_rates else 0,
+                               first_source_id=s.lo, max_rate=pop.max_rate)
     if pop.model == "injector":
         return {0: L.build_system_region("injector", period, time_scale_factor, 0,
                                          L.PACING_REAL_TIME if pacing is None else pacing),

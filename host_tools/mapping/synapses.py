@@ -56,6 +56,7 @@ def spikes_per_tick(pop):
         rate = pop.rate
         top = (max(rate.params.get("high", rate.params.get("mu", 0.0)), 0.0)
                if isinstance(rate, Distribution) else float(np.max(rate)))
+        top = max(top, pop.max_rate or 0.0)
         return rules.poisson_max_spikes_per_tick(top)
     return 1
 

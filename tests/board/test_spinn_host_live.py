@@ -6,6 +6,7 @@ import socket
 import struct
 import time
 
+from spinn_emu.consts import CpuState, Signal
 from spinn_emu.protocol import regions as L
 from host_tools import application as app
 from host_tools import controller as ctl
@@ -69,3 +70,30 @@ def test_spikes_in_by_population_and_neuron_come_back_by_population_and_neuron(
             assert ("out_b", 9) in {(p, q) for b in batches for p, q, _ in b}
         ctl.stop_application(conn, APP)
         assert n == 5                                   # 4 slices and the gatherer
+
+
+def test_poisson_rates_change_while_the_board_runs(booted_board):
+    """A live_rates Poisson population starts silent; rates set for two sources while
+    it runs make exactly those two spike, from then on (sPyNNaker's live Poisson
+    control: rate packets through a control injector)."""
+    net = Network(seed=3, populations=[
+        Population("drive", "poisson", 8, rate=0.0, live_rates=True, max_rate=200.0,
+                   record={"spikes": "all"}),
+        Population("cells", "lif", 8, record={"spikes": "all"}),
+    ], projections=[Projection("drive", "cells", OneToOne(), 5.0)]).validate()
+    with ScpConnection(booted_board.host) as conn:
+        m = map_network(net, discover_machine(conn), run_ticks=1500,
+                        pacing=L.PACING_REAL_TIME)
+        n = app.load(conn, m, APP + 1)
+        with LiveConnection(booted_board.host, m, conn) as live:
+            ctl.send_signal(conn, Signal.SIG_SYNC0, APP + 1)
+            time.sleep(0.5)
+            t_change = 400                  # ticks before the change: at least this many
+            live.set_rates("drive", {2: 150.0, 5: 150.0})
+            ctl.wait_for_state(conn, APP + 1, CpuState.CPU_STATE_PAUSE, n - 1, timeout=30)
+        drive = app.spikes(conn, m, "drive")
+        cells = app.spikes(conn, m, "cells")
+        ctl.stop_application(conn, APP + 1)
+    assert set(drive[:, 0].tolist()) == {2, 5}
+    assert drive[:, 1].min() >= t_change and len(drive) > 100
+    assert set(cells[:, 0].tolist()) <= {2, 5} and len(cells) > 10

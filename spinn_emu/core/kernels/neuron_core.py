@@ -512,10 +512,10 @@ class NeuronCore(RecordingKernel):
             self.neurons = self._model_initialise(words, n)
         except ValueError as e:
             raise KernelError(f"{rd.label(R.NEURON_PARAMS)}: {e}") from None
-        cs = rd.read(R.CURRENT_SOURCE_PARAMS, required=False)
-        if cs is not None and int.from_bytes(cs[:4], "little") != 0:
-            raise KernelError(f"{rd.label(R.CURRENT_SOURCE_PARAMS)}: "
-                              f"{int.from_bytes(cs[:4], 'little')} current sources "
+        n_cs = rd.parse(R.CURRENT_SOURCE_PARAMS, L.parse_current_source_params,
+                        required=False) or 0
+        if n_cs:
+            raise KernelError(f"{rd.label(R.CURRENT_SOURCE_PARAMS)}: {n_cs} current sources "
                               "(current sources are not supported)")
         for rid in (R.CONNECTOR_BUILDER, R.NEURON_BUILDER):
             if rd.present(rid):

@@ -179,6 +179,12 @@ def build_current_source_params() -> bytes:
     return _pack([0])
 
 
+def parse_current_source_params(raw) -> int:
+    """-> the number of current sources (word 0); an empty region has none."""
+    w = _words(raw, "current source parameters")
+    return int(w[0]) if w.size else 0
+
+
 # ---------------------------------------------------------------------------
 # SYNAPSE_PARAMS (population_machine_synapses._write_synapse_parameters; synapses.c)
 # ---------------------------------------------------------------------------
