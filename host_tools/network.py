@@ -104,6 +104,10 @@ def values(v, n, rng, what="value"):
 class AllToAll:
     allow_self: bool = True
 
+    def per_post(self, n_pre, n_post):
+        """The expected connections onto one post neuron (the mapper's SDRAM estimate)."""
+        return n_pre
+
     def connect(self, n_pre, n_post, rng, same):
         i, j = np.divmod(np.arange(n_pre * n_post, dtype=np.int64), n_post)
         return _drop_self(i, j, same and not self.allow_self)
@@ -111,6 +115,9 @@ class AllToAll:
 
 @dataclass(frozen=True)
 class OneToOne:
+    def per_post(self, n_pre, n_post):
+        return 1
+
     def connect(self, n_pre, n_post, rng, same):
         if n_pre != n_post:
             raise NetworkError(f"one_to_one needs equal sizes, not {n_pre} and {n_post}")
@@ -122,6 +129,9 @@ class OneToOne:
 class FixedProbability:
     p: float
     allow_self: bool = True
+
+    def per_post(self, n_pre, n_post):
+        return self.p * n_pre
 
     def __post_init__(self):
         if not 0.0 <= self.p <= 1.0:
@@ -147,6 +157,9 @@ class FixedNumberPre:
     allow_self: bool = True
     with_replacement: bool = False
 
+    def per_post(self, n_pre, n_post):
+        return self.n
+
     def connect(self, n_pre, n_post, rng, same):
         j, i = _fixed_number(self.n, n_post, n_pre, rng, same and not self.allow_self,
                              self.with_replacement, "fixed_number_pre")
@@ -161,6 +174,9 @@ class FixedNumberPost:
     allow_self: bool = True
     with_replacement: bool = False
 
+    def per_post(self, n_pre, n_post):
+        return self.n * n_pre / max(n_post, 1)
+
     def connect(self, n_pre, n_post, rng, same):
         return _fixed_number(self.n, n_pre, n_post, rng, same and not self.allow_self,
                              self.with_replacement, "fixed_number_post")
@@ -170,6 +186,9 @@ class FixedNumberPost:
 class FromList:
     """Explicit connections: rows of (pre, post) or (pre, post, weight, delay)."""
     conns: tuple
+
+    def per_post(self, n_pre, n_post):
+        return len(self.conns) / max(n_post, 1)
 
     def connect(self, n_pre, n_post, rng, same):
         a = np.asarray(self.conns, dtype=np.float64).reshape(len(self.conns), -1)

@@ -2,9 +2,10 @@
 
 ``partition(network, max_atoms=None) -> [Slice]`` -- one slice per core, in
 population order. A neuron slice is as large as the kernel allows
-(:data:`MAX_ATOMS`) and its DTCM estimate (:func:`dtcm_bytes`) fits the core's
-64 KB (chip-and-kernels §7); its SDRAM is checked at placement, where the chip's
-free SDRAM is known. An injector is one slice whatever its size (it only turns
+(:data:`MAX_ATOMS`), its DTCM estimate (:func:`dtcm_bytes`) fits the core's
+64 KB (chip-and-kernels §7) and its expected synaptic matrix and recording fit a
+core's share of a chip's SDRAM (:func:`sdram_atoms`); the real sizes are checked
+again at placement, where the chip's free SDRAM is known. An injector is one slice whatever its size (it only turns
 UDP events into packets).
 """
 from dataclasses import dataclass
@@ -55,6 +56,28 @@ def atoms_per_core(model, max_atoms=None):
 RATES_SUFFIX = ":rates"          # the rate-control injector of a live_rates Poisson population
 
 
+SDRAM_PER_CORE = 117 * 1024 * 1024 // 16     # a chip's free SDRAM shared by 16 app cores
+RECORDING_BYTES = 7 * (1 << 20)                 # the recording channels population_regions asks
+
+
+def incoming_bytes_per_neuron(network, pop):
+    """Expected synaptic-matrix bytes per neuron of ``pop``: 4 bytes per synapse it
+    receives, doubled for row padding (rows of a block are as long as its longest)."""
+    n = 0.0
+    for pr in network.projections:
+        if pr.post != pop.label:
+            continue
+        n += pr.connector.per_post(network.population(pr.pre).size, pop.size)
+    return 8.0 * n
+
+
+def sdram_atoms(network, pop, budget=SDRAM_PER_CORE):
+    """The most neurons of ``pop`` whose regions fit a core's share of SDRAM."""
+    per = incoming_bytes_per_neuron(network, pop) + 64
+    room = budget - RECORDING_BYTES
+    return max(1, int(room // per)) if per > 0 else MAX_ATOMS.get(pop.model, 1)
+
+
 def partition(network, max_atoms=None):
     """... and for each Poisson population with ``live_rates`` one more slice: the
     injector that carries rate changes to its cores (``label:rates``, ``controls`` =
@@ -68,6 +91,8 @@ def partition(network, max_atoms=None):
             step = p.size
         else:
             step = atoms_per_core(p.model, max_atoms)
+            if p.model in ("lif", "izk"):
+                step = min(step, sdram_atoms(network, p))
         for lo in range(0, p.size, step):
             slices.append(Slice(p, lo, min(p.size, lo + step), len(slices)))
         if p.model == "poisson" and p.live_rates:

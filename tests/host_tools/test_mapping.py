@@ -285,3 +285,14 @@ def test_busy_cores_are_left_alone_and_sdram_is_checked():
     with pytest.raises(NetworkError, match=r"needs \d+ bytes of SDRAM; chip \(\d, \d\) has a "
                                            r"largest free block of 1000"):
         map_network(net, Machine.spinn3(), sdram={c: 1000 for c in Machine.spinn3().chips})
+
+
+def test_partition_makes_smaller_slices_when_the_synaptic_matrix_would_not_fit():
+    from host_tools.mapping.partition import SDRAM_PER_CORE, incoming_bytes_per_neuron
+    dense = net_of(Population("a", "lif", 20000), Population("b", "lif", 1000),
+                   projs=[Projection("a", "b", AllToAll(), 0.01)])
+    sl = [s for s in partition(dense) if s.pop.label == "b"]
+    per = incoming_bytes_per_neuron(dense, dense.population("b"))
+    assert per == 8 * 20000
+    assert max(s.n for s in sl) * per <= SDRAM_PER_CORE and max(s.n for s in sl) < 256
+    assert sum(s.n for s in sl) == 1000
