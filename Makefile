@@ -29,7 +29,7 @@ demo: $(STAMP)
 # chip per worker process (--workers 4).
 test: $(STAMP)
 	$(PY) -m spinn_emu golden-check
-	$(PY) -m pytest -q -rs tests/spinn_emu tests/host_tools tests/board tests/interop
+	$(PY) -m pytest -q -rs tests/spinn_emu tests/host_tools tests/lsm_app tests/board tests/interop
 	SPINN_EMU_TEST_WORKERS=4 $(PY) -m pytest -q -rs tests/board tests/interop
 
 # The reference simulators live in a venv of their own, so make test never installs them.
