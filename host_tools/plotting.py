@@ -69,3 +69,38 @@ def save(fig, path) -> None:
     """Write ``fig`` as PNG and release it."""
     fig.savefig(path, dpi=150)
     plt.close(fig)
+
+
+def stability(rows, *, title: str):
+    """One column per setting: J's eigenvalues in the complex plane (with the circle of
+    the predicted radius) above the population activity around the stimulus.
+
+    ``rows``: dicts with label, eigenvalues, radius (predicted), stimulus_ms, n_ticks,
+    spike_times (ms), verdict (str)."""
+    n = len(rows)
+    fig, axes = plt.subplots(2, n, figsize=(3.2 * n, 6.0), layout="constrained",
+                             squeeze=False)
+    for k, r in enumerate(rows):
+        ax, ax_act = axes[0, k], axes[1, k]
+        ev = np.asarray(r["eigenvalues"])
+        ax.scatter(ev.real, ev.imag, s=2, c="tab:blue", rasterized=True)
+        th = np.linspace(0, 2 * np.pi, 200)
+        ax.plot(r["radius"] * np.cos(th), r["radius"] * np.sin(th), "k--", lw=0.7,
+                label=f"predicted r = {r['radius']:.2f}")
+        ax.axvline(1.0, color="tab:red", lw=0.7, label="Re = 1")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_title(r["label"], fontsize="small")
+        ax.set_xlabel("Re(λ)")
+        if k == 0:
+            ax.set_ylabel("Im(λ)")
+        ax.legend(fontsize="x-small", loc="lower left")
+        edges = np.arange(0.0, r["n_ticks"] + 5.0, 5.0)
+        counts, _ = np.histogram(np.asarray(r["spike_times"]), bins=edges)
+        ax_act.step(edges[:-1], counts, where="post", color="tab:green", lw=1.0)
+        ax_act.axvspan(0, r["stimulus_ms"], color="0.9", label="stimulus")
+        ax_act.set_title(r["verdict"], fontsize="small")
+        ax_act.set_xlabel("time (ms)")
+        if k == 0:
+            ax_act.set_ylabel("spikes per 5 ms")
+    fig.suptitle(title)
+    return fig

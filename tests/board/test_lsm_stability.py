@@ -26,3 +26,18 @@ def test_fig_6_13_verdicts_match_the_thesis(booted_board):
             assert len(sp) > 50, label                     # the stimulus drove it
             got.append(S.verdict(sp[:, 1])[0])
     assert got == S.THESIS_STABLE, list(zip([s[0] for s in S.FIG_6_13], got))
+
+
+def test_the_lsm_stability_command_prints_the_table_and_plots(booted_board, tmp_path):
+    import os
+    import subprocess
+    import sys
+    png = tmp_path / "stability.png"
+    lsm = os.path.join(os.path.dirname(sys.executable), "lsm")
+    r = subprocess.run([lsm, "--board", booted_board.host, "stability", "--ms", "200",
+                        "--plot", str(png)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    rows = [ln for ln in r.stdout.splitlines() if ln.startswith("| ") and "N |" not in ln]
+    assert len(rows) == 7
+    assert [("| stable |" in ln) for ln in rows[:5]] == S.THESIS_STABLE
+    assert png.stat().st_size > 20_000
