@@ -3,13 +3,14 @@
 Without ``--board HOST`` each command starts a private emulated board and
 stops it afterwards. Network files: docs/network_files.md; examples/*.toml.
 """
+import contextlib
 import sys
 import time
 
 import numpy as np
 
 from spinn_emu.cliutil import OneLineParser
-from spinn_emu.consts import VCPU_BASE, VCPU_SIZE, Signal
+from spinn_emu.consts import RTR_DIAG_COUNTERS, VCPU_BASE, VCPU_SIZE, Signal
 from spinn_emu.protocol.structs import VCPU_OFF_APP_ID, VCPU_OFF_APP_NAME
 
 from host_tools.board import BoardStartError, board
@@ -41,6 +42,15 @@ def _progress(text):
 def _booted(host):
     from host_tools.boot import boot
     return boot(host, progress=_progress)
+
+
+@contextlib.contextmanager
+def _connected(args):
+    """(host, SCP connection) to the booted board of ``--board`` (or a private one)."""
+    with board(args.board, _progress) as host:
+        _booted(host)
+        with ScpConnection(host) as conn:
+            yield host, conn
 
 
 def cmd_info(args):
@@ -217,38 +227,31 @@ def cmd_listen(args):
 
 def cmd_ps(args):
     from host_tools.machine import discover
-    with board(args.board, _progress) as host:
-        _booted(host)
-        with ScpConnection(host) as conn:
-            chips = discover(conn)
-            for (x, y), c in sorted(chips.items()):
-                busy = [(p, s) for p, s in enumerate(c.core_states) if p and s != 15]
-                print(f"({x},{y}): {len(busy)} busy of {c.n_cores - 1} application cores")
-                for p, s in busy:
-                    vcpu = VCPU_BASE + VCPU_SIZE * p
-                    app_id = conn.read(x, y, vcpu + VCPU_OFF_APP_ID, 1)[0]
-                    name = conn.read(x, y, vcpu + VCPU_OFF_APP_NAME, 16)
-                    name = name.split(b"\0")[0].decode("ascii", "replace")
-                    print(f"  core {p:2d} {CPU_STATES[s] if s < 16 else s:8s} app {app_id:3d} "
-                          f"{name}")
+    with _connected(args) as (host, conn):
+        for (x, y), c in sorted(discover(conn).items()):
+            busy = [(p, s) for p, s in enumerate(c.core_states) if p and s != IDLE]
+            print(f"({x},{y}): {len(busy)} busy of {c.n_cores - 1} application cores")
+            for p, s in busy:
+                vcpu = VCPU_BASE + VCPU_SIZE * p
+                app_id = conn.read(x, y, vcpu + VCPU_OFF_APP_ID, 1)[0]
+                name = conn.read(x, y, vcpu + VCPU_OFF_APP_NAME, 16)
+                name = name.split(b"\0")[0].decode("ascii", "replace")
+                print(f"  core {p:2d} {CPU_STATES[s] if s < 16 else s:8s} app {app_id:3d} "
+                      f"{name}")
     return 0
 
 
 def cmd_iobuf(args):
     from host_tools.controller import read_iobuf
-    with board(args.board, _progress) as host:
-        _booted(host)
-        with ScpConnection(host) as conn:
-            sys.stdout.write(read_iobuf(conn, args.x, args.y, args.p))
+    with _connected(args) as (host, conn):
+        sys.stdout.write(read_iobuf(conn, args.x, args.y, args.p))
     return 0
 
 
 def cmd_routes(args):
     from host_tools.controller import read_routes
-    with board(args.board, _progress) as host:
-        _booted(host)
-        with ScpConnection(host) as conn:
-            entries = read_routes(conn, args.x, args.y)
+    with _connected(args) as (host, conn):
+        entries = read_routes(conn, args.x, args.y)
         for i, (key, mask, route, app_id) in enumerate(entries):
             links = " ".join(LINK_NAMES[l] for l in range(6) if route >> l & 1)
             cores = [p for p in range(18) if route >> (6 + p) & 1]
@@ -260,22 +263,18 @@ def cmd_routes(args):
 
 def cmd_counters(args):
     from host_tools.machine import discover
-    with board(args.board, _progress) as host:
-        _booted(host)
-        with ScpConnection(host) as conn:
-            for (x, y) in sorted(discover(conn)):
-                w = np.frombuffer(conn.read(x, y, 0xE1000300, 64), "<u4")
-                shown = ", ".join(f"{n} {v}" for n, v in zip(COUNTERS[:12], w.tolist()) if v)
-                print(f"({x},{y}): {shown or 'all zero'}")
+    with _connected(args) as (host, conn):
+        for (x, y) in sorted(discover(conn)):
+            w = np.frombuffer(conn.read(x, y, RTR_DIAG_COUNTERS, 64), "<u4")
+            shown = ", ".join(f"{n} {v}" for n, v in zip(COUNTERS[:12], w.tolist()) if v)
+            print(f"({x},{y}): {shown or 'all zero'}")
     return 0
 
 
 def cmd_stop(args):
     from host_tools import controller as ctl
-    with board(args.board, _progress) as host:
-        _booted(host)
-        with ScpConnection(host) as conn:
-            ctl.stop_application(conn, args.app_id)
+    with _connected(args) as (host, conn):
+        ctl.stop_application(conn, args.app_id)
     print(f"stopped app {args.app_id}")
     return 0
 

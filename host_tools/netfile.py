@@ -76,12 +76,7 @@ def parse_network(doc, name="<network>"):
         fail("population", "at least one [[population]] is needed")
     for k, p in enumerate(pops):
         where = f"population[{k}]"
-        for key in p:
-            if key not in _POP_KEYS:
-                fail(f"{where}.{key}", f"unknown field (expected {', '.join(sorted(_POP_KEYS))})")
-        for key in ("label", "model", "size"):
-            if key not in p:
-                fail(where, f"missing {key}")
+        _fields(p, _POP_KEYS, ("label", "model", "size"), where, fail)
         try:
             net.populations.append(Population(
                 label=_typed(p["label"], str, f"{where}.label", fail),
@@ -107,12 +102,7 @@ def parse_network(doc, name="<network>"):
             fail(where, str(e))
     for k, pr in enumerate(doc.get("projection", [])):
         where = f"projection[{k}]"
-        for key in pr:
-            if key not in _PROJ_KEYS:
-                fail(f"{where}.{key}", f"unknown field (expected {', '.join(sorted(_PROJ_KEYS))})")
-        for key in ("pre", "post", "connector"):
-            if key not in pr:
-                fail(where, f"missing {key}")
+        _fields(pr, _PROJ_KEYS, ("pre", "post", "connector"), where, fail)
         net.projections.append(Projection(
             pre=_typed(pr["pre"], str, f"{where}.pre", fail),
             post=_typed(pr["post"], str, f"{where}.post", fail),
@@ -125,6 +115,18 @@ def parse_network(doc, name="<network>"):
         return net.validate()
     except NetworkError as e:
         raise NetworkFileError(f"{name}: {e}") from None
+
+
+def _fields(table, known, required, where, fail):
+    """Unknown fields and missing required ones of a [[population]] / [[projection]]."""
+    if not isinstance(table, dict):
+        fail(where, "expected a table")
+    for key in table:
+        if key not in known:
+            fail(f"{where}.{key}", f"unknown field (expected {', '.join(sorted(known))})")
+    for key in required:
+        if key not in table:
+            fail(where, f"missing {key}")
 
 
 def _typed(v, t, where, fail):

@@ -8,13 +8,14 @@ counters whose bits 31:16 are set, as the hardware does.
 """
 import numpy as np
 
+from spinn_emu.consts import RTR_DGC0
+
 RTR_CONTROL = 0x00
 RTR_STATUS = 0x04
 RTR_ESTAT = 0x14
 RTR_DGEN = 0x2C
 RTR_FR = 0x84
 RTR_DGF0 = 0x200
-RTR_DGC0 = 0x300
 REG_WORDS = 0x400 // 4
 
 # Counter indices (SpiNNMan router_diagnostics.py)

@@ -16,6 +16,7 @@ from decimal import Decimal
 import numpy as np
 import pytest
 
+from spinn_emu.consts import RTR_DIAG_COUNTERS
 from spinn_emu.protocol import regions as L
 from host_tools import application as app
 from host_tools import controller as ctl
@@ -197,7 +198,7 @@ def test_a_mapped_network_spikes_as_the_integer_reference(booted_board):
                for p in net.populations if p.model in ("lif", "izk")}
         noise = app.spikes(conn, m, "noise")
         prov = app.provenance(conn, m)
-        counters = [conn.read(x, y, 0xE1000300, 8) for x, y in machine.chips]
+        counters = [conn.read(x, y, RTR_DIAG_COUNTERS, 8) for x, y in machine.chips]
         ctl.stop_application(conn, APP)
     # the reference does not model the input spike buffer (256 packets a tick): the
     # network is sized so that it never overflows
