@@ -63,7 +63,8 @@ def say(text):
 # --- the emulator ------------------------------------------------------------------------
 
 def _board_pids(host):
-    """The supervisor of the board on ``host`` and its worker processes."""
+    """The supervisor of the board on ``host`` and its worker processes, each once (a
+    forked worker has the supervisor's command line: it used to be counted twice)."""
     sup = []
     for d in os.listdir("/proc"):
         if d.isdigit():
@@ -83,7 +84,7 @@ def _board_pids(host):
                         kids.append(int(d))
             except (OSError, IndexError, ValueError):
                 pass
-    return sup + kids
+    return sorted(set(sup + kids))
 
 
 def _rss_mb(pids):

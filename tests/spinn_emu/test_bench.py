@@ -15,3 +15,4 @@ def test_overlapping_gaps_merge_and_no_gaps_explain_nothing():
     gaps = [(1.0, 0.002), (1.001, 0.1)]
     assert attribute_overruns([(1.15, 1)], gaps) == (1, 0)
     assert attribute_overruns([(1.0, 5)], []) == (0, 5)
+
