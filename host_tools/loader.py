@@ -26,14 +26,16 @@ def load_regions(conn, x, y, p, app_id, regions):
 
 def population_regions(model, neurons, *, base_key, sources=(), shifts=(5, 5),
                        record=("spikes",), run_ticks=0, pacing=None, timer_period_us=1000,
-                       time_scale_factor=1, max_delay_slots=16, record_space=1 << 20,
+                       time_scale_factor=1, max_delay_slots=16, record_space=None,
                        n_colour_bits=4, synaptic_data=None, record_ids=None,
                        incoming_spike_buffer_size=256):
     """Regions of a lif / izk core: ``neurons`` are PyNN parameter dicts,
     ``sources`` the :class:`SynapticSource` entries of its master population
     table (or ``synaptic_data``: its (POPULATION_TABLE, SYNAPTIC_MATRIX) bytes, made
     by host_tools.mapping.synapses), ``record`` a subset of v, gsyn_exc, gsyn_inh,
-    (u), spikes; ``record_ids``: {variable: local neuron ids} (default: all)."""
+    (u), spikes; ``record_ids``: {variable: local neuron ids} (default: all).
+    ``record_space``: bytes of every recording channel; by default each recorded
+    channel gets what the run needs (:func:`recording_spaces`), the others none."""
     from spinn_emu.protocol import regions as L
     from host_tools.mapping import rules
     R = L.PopulationRegion
@@ -57,12 +59,39 @@ def population_regions(model, neurons, *, base_key, sources=(), shifts=(5, 5),
         R.NEURON_RECORDING: L.build_neuron_recording(n, rates, model=model,
                                                      neurons=record_ids),
         R.PROVENANCE_DATA: L.NEURON_PROVENANCE_SIZE,
-        R.RECORDING: L.build_recording_header([record_space] * (n_vars + 2)),
+        R.RECORDING: L.build_recording_header(
+            [record_space] * (n_vars + 2) if record_space is not None else
+            recording_spaces(model, n, record, record_ids, run_ticks, n_vars + 2)),
     }
     if sources or synaptic_data is not None:
         regions[R.POPULATION_TABLE] = pt
         regions[R.SYNAPTIC_MATRIX] = mat
     return regions
+
+
+MIN_RECORD_SPACE = 64 * 1024        # bytes a recorded channel gets at least
+ENDLESS_RECORD_SPACE = 1 << 20      # ... and for a run without an end
+
+
+def recording_spaces(model, n, record, record_ids, run_ticks, n_channels):
+    """Bytes per recording channel (v, gsyn_exc, gsyn_inh, [u], spikes, packets per
+    tick, then unused): a recorded channel holds ``run_ticks`` records (at least
+    MIN_RECORD_SPACE; ENDLESS_RECORD_SPACE for a run without an end, or more ticks
+    added by a later runtime), an unrecorded one nothing, as sPyNNaker sizes its
+    recording by the run time."""
+    from spinn_emu.protocol import regions as L
+    ids = record_ids or {}
+
+    def space(words_per_tick):
+        if not run_ticks:
+            return ENDLESS_RECORD_SPACE
+        return max(MIN_RECORD_SPACE, 4 * run_ticks * words_per_tick)
+    names = list(L.LIF_RECORDABLES) + (["u"] if model == "izk" and "u" in record else [])
+    out = [space(1 + len(ids.get(v, range(n)))) if v in record else 0 for v in names]
+    n_spk = len(ids.get("spikes", range(n)))
+    out.append(space(1 + L.bit_field_words(n_spk)) if "spikes" in record else 0)
+    out.append(0)                               # packets per tick: not recorded
+    return (out + [0] * n_channels)[:n_channels]
 
 
 def poisson_regions(rates_hz, *, base_key, seed, run_ticks=0, pacing=None,

@@ -57,7 +57,7 @@ RATES_SUFFIX = ":rates"          # the rate-control injector of a live_rates Poi
 
 
 SDRAM_PER_CORE = 117 * 1024 * 1024 // 16     # a chip's free SDRAM shared by 16 app cores
-RECORDING_BYTES = 7 * (1 << 20)                 # the recording channels population_regions asks
+RECORDING_BYTES = 1 << 20        # an allowance for the recording (sized to the run at load)
 
 
 def incoming_bytes_per_neuron(network, pop):

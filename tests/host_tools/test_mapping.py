@@ -296,3 +296,12 @@ def test_partition_makes_smaller_slices_when_the_synaptic_matrix_would_not_fit()
     assert per == 8 * 20000
     assert max(s.n for s in sl) * per <= SDRAM_PER_CORE and max(s.n for s in sl) < 256
     assert sum(s.n for s in sl) == 1000
+
+
+def test_recording_channels_are_sized_to_the_run():
+    from host_tools.loader import MIN_RECORD_SPACE, recording_spaces
+    sp = recording_spaces("lif", 256, ("spikes", "v"), {"v": [0, 1, 2]}, 10_000, 5)
+    assert sp == [4 * 10_000 * 4, 0, 0, 4 * 10_000 * 9, 0]      # v of 3, spikes of 256
+    assert recording_spaces("izk", 10, ("spikes",), None, 100, 6) == \
+        [0, 0, 0, MIN_RECORD_SPACE, 0, 0]
+    assert recording_spaces("lif", 10, ("spikes",), None, 0, 5)[3] == 1 << 20   # endless
