@@ -158,6 +158,13 @@ def cmd_load(args):
             ep = LiveEndpoints.of(m)
             ep.set_reverse_tags(conn)
             ep.save(args.live)
+            if args.output_to and ep.live_tag is not None:
+                ip, _, port = args.output_to.rpartition(":")
+                try:
+                    ctl.iptag_set(conn, ep.live_tag, ip, int(port), strip=True)
+                except ValueError:
+                    raise CliError(f"--output-to {args.output_to!r}: expected IP:PORT") from None
+                print(f"live output to {args.output_to} (raw EIEIO)")
             for label, (port, _tag, size, (x, y, p)) in ep.injectors.items():
                 print(f"live input {label}: {size} ids, raw EIEIO to {host}:{port} "
                       f"(core {x},{y},{p})")
@@ -306,6 +313,8 @@ def main(argv=None):
     p.set_defaults(realtime=True)        # a loaded network runs as the board would: paced
     p.add_argument("--live", metavar="FILE", default=LIVE_FILE,
                    help=f"write the live endpoints here (default {LIVE_FILE})")
+    p.add_argument("--output-to", metavar="IP:PORT",
+                   help="point the live output's IP tag at this UDP address (any client)")
     p = sub.add_parser("inject", help="send spikes to a live injector of a loaded network")
     p.add_argument("ids", nargs="+", metavar="ID", help="neuron ids, or - to read lines of "
                                                         "ids from stdin")

@@ -2,6 +2,8 @@
 failure answered with one line and a non-zero exit (no board there, bad files,
 a network too big for the machine, bad arguments)."""
 import os
+import socket
+import struct
 import subprocess
 import sys
 import time
@@ -46,9 +48,24 @@ def test_run_reports_and_writes_recordings_and_a_raster(booted_board, tmp_path):
 def test_load_inject_listen_ps_routes_counters_iobuf_stop(booted_board, tmp_path):
     host = booted_board.host
     live = str(tmp_path / "live.json")
-    r = spinn_host("--board", host, "load", os.path.join(EXAMPLES, "live.toml"), "--live", live)
+    plain = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)      # a client of its own
+    plain.bind(("127.0.0.1", 0))
+    plain.settimeout(5.0)
+    to = f"127.0.0.1:{plain.getsockname()[1]}"
+    r = spinn_host("--board", host, "load", os.path.join(EXAMPLES, "live.toml"), "--live", live,
+                   "--output-to", to)
     assert r.returncode == 0, r.stderr
     assert f"raw EIEIO to {host}:12345" in r.stdout and "live output: out" in r.stdout
+    assert f"live output to {to}" in r.stdout
+    # the plain socket client of docs/live_io.md: ids in on port 12345, keys out
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.sendto(struct.pack("<BBH", 1, 0, 4), (host, 12345))
+    raw = plain.recv(1024)
+    n, tick = raw[0], struct.unpack_from("<I", raw, 2)[0]
+    assert raw[1] == 0x38 and tick > 0
+    assert (struct.unpack_from(f"<{n}I", raw, 6)[0] & 0xFFF) >> 4 == 4
+    plain.close()
+    s.close()
     listener = subprocess.Popen([SCRIPT, "--board", host, "listen", "--live", live,
                                  "--seconds", "4"], stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)
