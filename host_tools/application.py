@@ -4,6 +4,8 @@ image on its cores by one NN flood fill, START, SYNC0, wait, extract).
 
 * :func:`load` -- regions, routing tables and kernels; the cores wait in SYNC0;
 * :func:`run` -- SYNC0 and wait for the cores to pause at the run's end;
+* :func:`Stepper` -- run in steps (FEC's run / pause / new runtime / resume, every
+  core included, the live injectors and gatherer too, so all share one clock);
 * :func:`spikes` -- (neuron, time ms) rows of a population, sorted by time;
 * :func:`matrix` -- (times ms, neuron ids, values (time, neuron)) of v / gsyn;
 * :func:`provenance` / :func:`provenance_warnings` -- what the cores counted.
@@ -16,6 +18,7 @@ from spinn_emu.consts import CpuState, Signal
 from spinn_emu.protocol import regions as L
 from spinn_emu.protocol.aplx import build_image
 from spinn_emu.protocol.live_io import GathererConfig
+from spinn_emu.protocol.simulation import CMD_RUNTIME, SIMULATION_CONTROL_PORT, runtime_args
 from host_tools import controller as ctl
 from host_tools.loader import load_regions, read_channel, read_provenance
 
@@ -75,6 +78,53 @@ def run(conn, mapping, app_id, n_cores, ticks, timeout=None):
         1 if mapping.gatherer is not None else 0)
     ctl.wait_for_state(conn, app_id, CpuState.CPU_STATE_PAUSE, n_cores - endless,
                        timeout=timeout or 60 + ticks / 100, poll=0.05)
+
+
+def all_cores(mapping):
+    """[(x, y, p)] of every core of the mapping: its slices and the live gatherer."""
+    out = [(*mapping.where(s)[0], mapping.where(s)[1]) for s in mapping.slices]
+    if mapping.gatherer is not None:
+        (x, y), p = mapping.gatherer
+        out.append((x, y, p))
+    return out
+
+
+class Stepper:
+    """Run a loaded mapping ``ticks`` at a time, pausing in between, as sPyNNaker's
+    ``run(t)`` called repeatedly does: each step gives every core (injectors and the
+    gatherer included, so their clocks stay with the neurons') a new run time over
+    its simulation-control port -- each answers once it has taken it, so whatever
+    was sent to a core before (live input) has reached it -- then the sync signal
+    it waits for, then waits until all have paused. ``steps`` counts the steps run;
+    the time the cores have reached is ``now``."""
+
+    def __init__(self, conn, mapping, app_id, poll=0.001):
+        self.conn, self.mapping, self.app_id = conn, mapping, app_id
+        self.cores = all_cores(mapping)
+        self.now = 0
+        self.steps = 0
+        self.poll = poll
+
+    def _runtime(self, ticks):
+        for x, y, p in self.cores:
+            a1, a2, a3, data = runtime_args(ticks, self.now)
+            self.conn.call(x, y, p, CMD_RUNTIME, a1, a2, a3, data=data,
+                           port=SIMULATION_CONTROL_PORT)
+
+    def start_free(self, ticks=None):
+        """Start every core for ``ticks`` (None: until stopped) without waiting."""
+        self._runtime(ticks)
+        ctl.send_signal(self.conn, Signal.SIG_SYNC0, self.app_id)
+        self.steps += 1
+
+    def step(self, ticks, timeout=None):
+        self._runtime(ticks)
+        sig = Signal.SIG_SYNC0 if self.steps % 2 == 0 else Signal.SIG_SYNC1
+        ctl.send_signal(self.conn, sig, self.app_id)
+        ctl.wait_for_state(self.conn, self.app_id, CpuState.CPU_STATE_PAUSE, len(self.cores),
+                           timeout=timeout or 30 + ticks / 100, poll=self.poll)
+        self.steps += 1
+        self.now += ticks
 
 
 def spikes(conn, mapping, label):

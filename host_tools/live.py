@@ -7,6 +7,10 @@ output tag at it and gives every injector population a reverse IP tag (its
 * :meth:`LiveConnection.send` (population, neuron ids) sends one raw EIEIO packet
   of 16-bit ids to the injector's port -- what any UDP client can do
   (docs/live_io.md);
+* :meth:`LiveConnection.send_at` sends ids to be injected at a given tick: a
+  timestamped EIEIO packet (32-bit keys, the tick as payload prefix) wrapped in SDP
+  to the board's 17893, as spinnman sends EIEIO (the injector holds it until that
+  tick and counts it late if it is past);
 * :meth:`LiveConnection.receive` returns the output spikes that arrived as
   ``(population, neuron, tick)`` tuples; iterating over the connection yields
   them as they come; :meth:`LiveConnection.on_spikes` registers a callback run by
@@ -22,7 +26,11 @@ import threading
 import time
 from dataclasses import dataclass, field
 
+import numpy as np
+
+from spinn_emu.consts import PORT_ETH, SCP_PORT
 from spinn_emu.protocol.eieio import EieioData, EieioType, decode_eieio, encode_eieio_data
+from spinn_emu.protocol.sdp import SdpMessage, encode_udp
 from spinn_emu.protocol.fixed_encoding import s1615
 from spinn_emu.protocol.errors import ProtocolError
 from host_tools import controller as ctl
@@ -33,6 +41,9 @@ FIRST_PORT = 12345          # reverse IP tag ports given to injectors without a 
 FIRST_REVERSE_TAG = 2       # tags 2.. for injectors (tag 1: the live output)
 MAX_IDS_PER_PACKET = 127    # 16-bit ids in one EIEIO data packet (256-byte SDP limit)
 MAX_RATE_CHANGES_PER_PACKET = 31   # (32-bit key, 32-bit payload) pairs in one
+MAX_TIMED_IDS_PER_PACKET = 62      # 32-bit ids after the header and the timestamp
+INJECTION_SDP_PORT = 1             # FEC INPUT_BUFFERING_SDP_PORT
+DEFAULT_HEADER = 0x38              # sPyNNaker's live output: KEY_32, D and T (protocols §5)
 
 
 @dataclass
@@ -111,6 +122,9 @@ class LiveConnection:
         self._decode = {key & mask: (lab, lo, colour, mask)
                         for lab, key, mask, colour, lo in ep.outputs}
         self._mask = ep.outputs[0][2] if ep.outputs else 0
+        self.labels = list(dict.fromkeys(lab for lab, *_ in ep.outputs))
+        self._blocks = [((lab, lo, colour, mask), key & mask)
+                        for lab, key, mask, colour, lo in ep.outputs]
         self._callbacks = []
         self._thread = None
         self._stop = threading.Event()
@@ -133,6 +147,25 @@ class LiveConnection:
             chunk = ids[a:a + MAX_IDS_PER_PACKET]
             self.sock.sendto(struct.pack(f"<BB{len(chunk)}H", len(chunk), 0, *chunk),
                              (self.host, port))
+
+    def send_at(self, population, tick, ids):
+        """Inject neuron ``ids`` of injector ``population`` at board tick ``tick``."""
+        port = self.ports.get(population)
+        if port is None:
+            raise KeyError(f"{population!r} is not a live injector of this network "
+                           f"(injectors: {', '.join(self.ports) or 'none'})")
+        ids = [int(i) for i in ids]
+        size = self._sizes[population]
+        bad = [i for i in ids if not 0 <= i < size]
+        if bad:
+            raise ValueError(f"{population}: neuron {bad[0]} outside 0..{size - 1}")
+        x, y, p = self.endpoints.injectors[population][3]
+        for a in range(0, len(ids), MAX_TIMED_IDS_PER_PACKET):
+            msg = EieioData(EieioType.KEY_32_BIT, tuple(ids[a:a + MAX_TIMED_IDS_PER_PACKET]),
+                            payload_prefix=int(tick) & 0xFFFFFFFF, timestamp=True)
+            sdp = SdpMessage(0x07, 0, (INJECTION_SDP_PORT << 5) | p, PORT_ETH, x, y, 0, 0,
+                             encode_eieio_data(msg))
+            self.sock.sendto(encode_udp(sdp), (self.host, SCP_PORT))
 
     def set_rates(self, population, rates):
         """Change the rates of Poisson ``population`` (``live_rates = true``) now:
@@ -192,6 +225,48 @@ class LiveConnection:
                     out += self._spikes(self.sock.recv(2048))
             except (BlockingIOError, socket.timeout):
                 return out
+
+    def receive_arrays(self, timeout=0.0):
+        """The output spikes that arrived (waiting up to ``timeout`` s for the first
+        packet) as numpy arrays (population index into ``self.labels``, neuron,
+        tick): sPyNNaker's default packets are decoded without a per-key loop."""
+        raws = []
+        self.sock.settimeout(timeout if timeout > 0 else 0)
+        try:
+            raws.append(self.sock.recv(2048))
+            self.sock.settimeout(0)
+            while True:
+                raws.append(self.sock.recv(2048))
+        except (BlockingIOError, socket.timeout):
+            pass
+        keys, ticks, slow = [], [], []
+        for raw in raws:
+            n = raw[0] if raw else 0
+            if len(raw) == 6 + 4 * n and raw[1] == DEFAULT_HEADER:
+                keys.append(np.frombuffer(raw, "<u4", n, 6))
+                ticks.append(np.full(n, int.from_bytes(raw[2:6], "little"), np.int64))
+            else:
+                slow += self._spikes(raw)
+        pop = np.zeros(0, np.int64)
+        nrn = np.zeros(0, np.int64)
+        tick = np.zeros(0, np.int64)
+        if keys:
+            k = np.concatenate(keys).astype(np.int64)
+            t = np.concatenate(ticks)
+            pop = np.full(len(k), -1, np.int64)
+            nrn = np.zeros(len(k), np.int64)
+            for (label, lo, colour, mask), block in self._blocks:
+                hit = (k & mask) == block
+                pop[hit] = self.labels.index(label)
+                nrn[hit] = lo + ((k[hit] & (~mask & 0xFFFFFFFF)) >> colour)
+            good = pop >= 0
+            self.dropped += int((~good).sum())
+            pop, nrn, tick = pop[good], nrn[good], t[good]
+        if slow:
+            pop = np.concatenate([pop, [self.labels.index(a) for a, _, _ in slow]])
+            nrn = np.concatenate([nrn, [b for _, b, _ in slow]])
+            tick = np.concatenate([tick, [c if c is not None else -1 for _, _, c in slow]])
+        return pop.astype(np.int64), nrn.astype(np.int64), tick.astype(np.int64)
 
     def __iter__(self):
         while not self._stop.is_set():

@@ -74,6 +74,16 @@ class Arm:
         self.dt = dt
         self.substeps = substeps
         self.command = self.s.x.copy()
+        self.held = None                  # angle a hand holds the link at, or None
+
+    def hold(self, theta=None):
+        """A hand holds the link still (at ``theta``, default where it is) until
+        :meth:`release`: the motors go on moving, the link does not."""
+        self.held = self.s.theta if theta is None else float(theta)
+        self.s.theta, self.s.omega = self.held, 0.0
+
+    def release(self):
+        self.held = None
 
     # --- physics -------------------------------------------------------------------
     def elongations(self, theta=None, x=None):
@@ -118,6 +128,8 @@ class Arm:
             # motors: first order towards the command, speed limited
             v = np.clip((self.command - self.s.x) / p.tau_motor, -p.v_max, p.v_max)
             self.s.x = np.clip(self.s.x + v * h, 0.0, p.x_max)
+            if self.held is not None:
+                continue
             self.s.omega += h * self.torque() / p.inertia
             th = self.s.theta + h * self.s.omega
             if th <= p.theta_min:

@@ -90,3 +90,47 @@ def thesis_rate(rate_hz, dt_ms=1.0):
     mu = 1000.0 / rate_hz / dt_ms
     mean_ticks = 1.0 / math.expm1(1.0 / mu) + (1.0 - math.exp(-1.0 / mu))
     return 1000.0 / (mean_ticks * dt_ms)
+
+
+class PoissonEncoder:
+    """Live Poisson trains of ``n`` inputs whose rates change from window to window
+    (the ROS-SpiNNaker bridge's Poisson source with the thesis' fixes): each input
+    keeps its next spike tick across windows; an interval is drawn with the input's
+    rate at the time it is drawn (``method="thesis"``: floor(Exp(1/r)) ticks, 0 -> 1;
+    with ``refractory_ms`` intervals are drawn again until longer than it, and the
+    rate asked for is raised by :func:`refractory_compensated_rate` so the train fires
+    at it)."""
+
+    def __init__(self, n, rng, refractory_ms=0.0, dt_ms=1.0):
+        self.n = n
+        self.rng = rng
+        self.refractory_ms = refractory_ms
+        self.dt_ms = dt_ms
+        self.next = np.full(n, -1, np.int64)       # next spike tick; -1: none drawn
+
+    def _interval(self, rate_hz):
+        mean_ms = 1000.0 / rate_hz
+        while True:
+            isi = self.rng.exponential(mean_ms)
+            if isi > self.refractory_ms:
+                return max(1, int(math.floor(isi / self.dt_ms)))
+
+    def window(self, rates_hz, t0, ticks):
+        """{tick: [input ids]} of the window [t0, t0 + ticks) at ``rates_hz``."""
+        rates = np.asarray(rates_hz, np.float64)
+        if self.refractory_ms > 0:
+            rates = np.array([refractory_compensated_rate(r, self.refractory_ms)
+                              for r in rates])
+        out = {}
+        end = t0 + ticks
+        for i in range(self.n):
+            r = rates[i]
+            if r <= 0:
+                self.next[i] = -1
+                continue
+            if self.next[i] < t0:               # none pending (or the rate was 0)
+                self.next[i] = t0 + self._interval(r) - 1
+            while self.next[i] < end:
+                out.setdefault(int(self.next[i]), []).append(i)
+                self.next[i] += self._interval(r)
+        return out

@@ -10,7 +10,12 @@ Drawn weights are clipped at 0 so none changes sign (host_tools.mapping.synapses
 :func:`reservoir_spec` is the network as plain numbers (no project imports:
 lsm_app/reference.py builds the same network in NEST and Brian2 from it);
 :func:`lsm_network` turns it into a host_tools.network.Network.
-The readout, encoding and closed loop come with the lsm_app issue."""
+With ``readouts`` the thesis' spiking readout neurons are added (2: one per motor),
+each fed from the excitatory reservoir (p = READOUT_P at READOUT_WEIGHT nA; the thesis
+gives no numbers for them: these make an untrained readout fire at tens of Hz). The
+closed loop's *trained* readout is linear on the host (lsm_app.learning: least squares
+gives weights of both signs, which Dale's principle forbids a spiking readout, as
+thesis §6.5 notes)."""
 import math
 
 
@@ -29,16 +34,26 @@ def reservoir_spec(n=2000, rate_hz=50.0):
                 projections=projections, delay_ms=1.0, dt_ms=1.0)
 
 
+READOUT_P = 0.1
+READOUT_WEIGHT = 0.25       # nA
+
+
 def lsm_network(n=2000, inputs="poisson", rate_hz=50.0, live_out=False, seed=1,
-                record=("spikes",)):
+                record=("spikes",), readouts=0, model="lif"):
     """The reservoir as a :class:`host_tools.network.Network` (Poisson inputs, or a
-    live injector in their place)."""
+    live injector in their place), of ``model`` neurons (lif or izk), with
+    ``readouts`` readout neurons."""
+    if model not in ("lif", "izk"):
+        raise ValueError(f"model {model!r}: lif or izk")
     from host_tools.network import Distribution, FixedProbability, Network, Population, Projection
     spec = reservoir_spec(n, rate_hz)
     sizes = spec["sizes"]
     rec = {v: "all" for v in record}
-    pops = [Population("exc", "lif", sizes["exc"], record=dict(rec), live_output=live_out),
-            Population("inh", "lif", sizes["inh"], record=dict(rec), live_output=live_out)]
+    pops = [Population("exc", model, sizes["exc"], record=dict(rec), live_output=live_out),
+            Population("inh", model, sizes["inh"], record=dict(rec), live_output=live_out)]
+    if readouts:
+        pops.append(Population("readout", model, readouts, record=dict(rec),
+                               live_output=live_out))
     if inputs == "poisson":
         pops.insert(0, Population("inp", "poisson", sizes["inp"], rate=rate_hz))
     else:
@@ -48,4 +63,7 @@ def lsm_network(n=2000, inputs="poisson", rate_hz=50.0, live_out=False, seed=1,
                         delay=spec["delay_ms"],
                         receptor="excitatory" if r == "exc" else "inhibitory")
              for pre, post, p, w, sd, r in spec["projections"]]
+    if readouts:
+        projs.append(Projection("exc", "readout", FixedProbability(READOUT_P), READOUT_WEIGHT,
+                                delay=spec["delay_ms"], receptor="excitatory"))
     return Network(pops, projs, seed=seed).validate()

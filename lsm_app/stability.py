@@ -113,3 +113,27 @@ def verdict(spike_times_ms, stimulus_ms=STIMULUS_MS, settle_ms=SETTLE_MS):
     t = np.asarray(spike_times_ms, np.float64)
     last = float(t.max()) if t.size else None
     return (last is None or last <= stimulus_ms + settle_ms), last
+
+
+def run_setting(conn, machine, n, label, mu_e, mu_i, app_id, ticks=300):
+    """Run one setting on the board (fast pacing) and return its table row: spikes,
+    last spike, verdict, and J's measured, sparse and Rajan-Abbott radii."""
+    from spinn_emu.protocol import regions as L
+    from host_tools import application as app
+    from host_tools import controller as ctl
+    from host_tools.mapping import map_network
+    m = map_network(stability_network(n, mu_e, mu_i), machine, run_ticks=ticks,
+                    pacing=L.PACING_FAST)
+    cores = app.load(conn, m, app_id)
+    app.run(conn, m, app_id, cores, ticks)
+    sp = np.concatenate([app.spikes(conn, m, "exc"), app.spikes(conn, m, "inh")])
+    ctl.stop_application(conn, app_id)
+    times = sp[:, 1] if len(sp) else []
+    stable, last = verdict(times)
+    ev = np.linalg.eigvals(weight_matrix(n, mu_e, mu_i))
+    return dict(label=label, n=n, mu_e=mu_e, mu_i=mu_i, eigenvalues=ev,
+                radius=sparse_radius(n, mu_e, mu_i), measured=float(np.abs(ev).max()),
+                rajan_abbott=rajan_abbott_radius(n, mu_e, mu_i), stimulus_ms=STIMULUS_MS,
+                n_ticks=ticks, spike_times=times, spikes=len(sp), last=last, stable=stable,
+                verdict=("stable" if stable else "unstable")
+                + (f", last spike {last:.0f} ms" if last is not None else ""))

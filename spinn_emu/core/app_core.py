@@ -11,19 +11,13 @@ import logging
 from spinn_emu import consts as C
 from spinn_emu.core.aplx import IMAGE_SIZE, ImageError, kernel_class, parse_image
 from spinn_emu.memory import MemoryFault
-from spinn_emu.protocol.regions import RUNNING_COMMAND_SDP_PORT
+from spinn_emu.protocol.simulation import (CMD_CLEAR_IOBUF, CMD_PAUSE, CMD_PROVENANCE_EXIT,
+                                           CMD_RUNTIME, CMD_STOP, SIMULATION_CONTROL_PORT)
 from spinn_emu.protocol.structs import (IOBUF_OFF_USED, VCPU_OFF_APP_NAME, VCPU_OFF_IOBUF,
                                         VCPU_OFF_RT_CODE, VCPU_OFF_SW_VER, IobufHeader)
 
 S = C.CpuState
 RTE_SWERR = 13
-# FEC simulation control (SDP port 3; simulation.h): the port the SYSTEM region names
-SIMULATION_CONTROL_PORT = RUNNING_COMMAND_SDP_PORT
-CMD_STOP = 6
-CMD_RUNTIME = 7
-CMD_PROVENANCE_EXIT = 8
-CMD_CLEAR_IOBUF = 9
-CMD_PAUSE = 10          # our rt_code for "refused image / bad configuration"
 KERNEL_LOAD_GRACE = 300.0   # s a kernel's start-up may hold the chip's loop (heartbeat)
 log = logging.getLogger("spinn_emu.core")
 

@@ -16,4 +16,4 @@ def test_every_example_network_loads():
 
 
 def test_the_lsm_file_is_the_lsm_app_reservoir():
-    assert load_network(os.path.join(ROOT, "examples", "lsm.toml")) == lsm_network()
+    assert load_network(os.path.join(ROOT, "examples", "lsm.toml")) == lsm_network(readouts=2)
