@@ -231,7 +231,9 @@ def _positive(text):
 
 
 def main(argv=None):
-    ap = OneLineParser(prog="lsm", description=__doc__)
+    import argparse
+    ap = OneLineParser(prog="lsm", description=__doc__,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--board", metavar="HOST", help="a booted or unbooted board")
     sub = ap.add_subparsers(dest="cmd", required=True)
     p = sub.add_parser("stability", help="the stability analysis of lsm.md §2")

@@ -56,6 +56,8 @@ def thesis_lsm(n=2000, model="lif", seed=1):
 class LsmBoard:
     """The LSM on a board, loaded and waiting to run (through host_tools only)."""
 
+    margin_s = 0.002        # real time: a window's last packets come this late at most
+
     def __init__(self, conn, host, network, app_id, realtime=False, progress=lambda t: None):
         self.conn, self.host, self.app_id = conn, host, app_id
         self.realtime = realtime
@@ -115,8 +117,6 @@ class LsmBoard:
             self.t_start = est if not self._clock_seen else min(self.t_start, est)
             self._clock_seen = True
         return out
-
-    margin_s = 0.002
 
     def board_tick_now(self):
         return (time.monotonic() - self.t_start) * 1000.0 if self.t_start else 0.0
