@@ -65,9 +65,14 @@ def cmd_stability(args):
 APP_ID = 60
 
 
+def _knobs(args):
+    return dict(mu_e=args.mu_e, mu_i=args.mu_i, input_scaling=not args.no_input_scaling,
+                balanced=args.balanced)
+
+
 def _deployed(args, host, conn):
     from lsm_app import loop
-    net = loop.thesis_lsm(args.n, args.model, seed=args.seed)
+    net = loop.thesis_lsm(args.n, args.model, seed=args.seed, **_knobs(args))
     return loop.LsmBoard(conn, host, net, APP_ID, realtime=args.realtime, progress=_say)
 
 
@@ -113,7 +118,7 @@ def cmd_deploy(args):
     from host_tools.mapping import map_network
     from spinn_emu.protocol import regions as L
     from lsm_app import loop
-    net = loop.thesis_lsm(args.n, args.model, seed=args.seed)
+    net = loop.thesis_lsm(args.n, args.model, seed=args.seed, **_knobs(args))
     with board(args.board, _say) as host:
         boot(host, progress=_say)
         with ScpConnection(host) as conn:
@@ -157,7 +162,9 @@ def cmd_run(args):
         _say(f"{args.seconds:g} s in closed loop, controller {args.controller}, "
              f"{'real time' if args.realtime else 'lockstep'}")
         log = loop.run_loop(lsm, arm, ctl, cycles, enc, target=target, progress=_say,
-                            first_command=cmds[0] if args.controller == "demo" else None)
+                            first_command=cmds[0] if args.controller == "demo" else None,
+                            keep_spikes=True)
+        labels = list(lsm.live.labels)
     th = np.degrees(np.asarray(log.theta_ms))
     print(f"ran {args.seconds:g} s in {log.wall_s:.1f} s of wall clock; reservoir "
           f"{np.mean(log.n_spikes) / lsm.n_reservoir / 0.02:.1f} Hz; joint angle "
@@ -168,7 +175,7 @@ def cmd_run(args):
               f"{log.late_windows}")
     os.makedirs(args.out, exist_ok=True)
     npz = os.path.join(args.out, "lsm_run.npz")
-    np.savez_compressed(npz, **log.arrays())
+    np.savez_compressed(npz, labels=np.array(labels), **log.arrays())
     from host_tools import plotting
     fig, ax = plotting.plt.subplots(3, 1, figsize=(10, 8), sharex=True)
     t = np.arange(len(th)) / 1000
@@ -210,6 +217,14 @@ def _lsm_args(p, realtime=True):
                    help="a booted or unbooted board (default: a private emulator)")
     p.add_argument("--n", type=_positive, default=2000, help="reservoir size (default 2000)")
     p.add_argument("--model", choices=("lif", "izk"), default="lif")
+    p.add_argument("--mu-e", type=float, metavar="NA",
+                   help="mean excitatory weight (default 2.828 / sqrt(N) nA)")
+    p.add_argument("--mu-i", type=float, metavar="NA",
+                   help="mean inhibitory weight magnitude (default 4 x the excitatory)")
+    p.add_argument("--no-input-scaling", action="store_true",
+                   help="input connectivity 0.3, not 0.3 sqrt(200 / N)")
+    p.add_argument("--balanced", action="store_true",
+                   help="scale each neuron's inhibitory weights so its column of J sums to 0")
     p.add_argument("--seed", type=int, default=1)
     if realtime:
         p.add_argument("--realtime", action="store_true",

@@ -46,11 +46,13 @@ INPUT_RATE_MAX = 200.0      # Hz at the top of an input's range
 RESERVOIR = ("exc", "inh")
 
 
-def thesis_lsm(n=2000, model="lif", seed=1):
-    """The closed-loop LSM: 10 live inputs, N reservoir, 2 readouts, live output."""
+def thesis_lsm(n=2000, model="lif", seed=1, **knobs):
+    """The closed-loop LSM: 10 live inputs, N reservoir, 2 readouts, live output;
+    ``knobs``: lsm_app.reservoir.lsm_network's stability knobs (mu_e, mu_i,
+    input_scaling, balanced)."""
     from lsm_app.reservoir import lsm_network
     return lsm_network(n=n, inputs="injector", live_out=True, seed=seed, record=(),
-                       readouts=2, model=model)
+                       readouts=2, model=model, **knobs)
 
 
 class LsmBoard:
@@ -141,9 +143,17 @@ class CycleLog:
     held: list = field(default_factory=list)
     wall_s: float = 0.0
     theta_ms: list = field(default_factory=list)       # the arm each ms (for plots)
+    spikes: list = field(default_factory=list)         # (pop, neuron, tick) per window
 
     def arrays(self):
-        return {k: np.asarray(v) for k, v in self.__dict__.items() if isinstance(v, list)}
+        """The log as arrays; the live output spikes as ``spike_population`` (an index
+        into ``labels``), ``spike_neuron`` and ``spike_tick``."""
+        out = {k: np.asarray(v) for k, v in self.__dict__.items()
+               if isinstance(v, list) and k != "spikes"}
+        for j, name in enumerate(("spike_population", "spike_neuron", "spike_tick")):
+            out[name] = (np.concatenate([s[j] for s in self.spikes]) if self.spikes
+                         else np.zeros(0, np.int64))
+        return out
 
 
 def window_state(pop, nrn, tick, board, t0):
@@ -214,10 +224,11 @@ class Encoder:
 
 
 def run_loop(board, arm, controller, cycles, encoder, events=None, progress=None,
-             first_command=None, target=None):
+             first_command=None, target=None, keep_spikes=False):
     """Run the closed loop for ``cycles`` cycles of 20 ms; ``events`` {cycle: fn(arm)}
     (hold / release); ``target(window)``: the task's target angle encoded into that
-    window (for the ``tuning+target`` encoder); returns a :class:`CycleLog`. The board must be loaded and not
+    window (for the ``tuning+target`` encoder); ``keep_spikes`` keeps the live output's
+    spikes in the log; returns a :class:`CycleLog`. The board must be loaded and not
     started; each call continues where the last stopped (its own cycle count)."""
     log = CycleLog()
     k0 = board.k
@@ -246,6 +257,8 @@ def run_loop(board, arm, controller, cycles, encoder, events=None, progress=None
             arm.step()
             log.theta_ms.append(arm.s.theta)
         pop, nrn, tick = board.advance(k)                       # 4.
+        if keep_spikes:
+            log.spikes.append((pop, nrn, tick))
         state = window_state(pop, nrn, tick, board, k * CYCLE_MS)
         if board.n_readouts and "readout" in board.live.labels:
             m = pop == board.live.labels.index("readout")

@@ -44,6 +44,9 @@ def test_run_closes_the_loop_and_writes_traces_and_a_plot(booted_board, tmp_path
     assert "ran 1 s" in r.stdout
     d = np.load(tmp_path / "lsm_run.npz")
     assert d["theta_ms"].shape == (1000,) and d["states"].shape == (50, 200)
+    assert list(d["labels"]) == ["exc", "inh", "readout"]
+    res = d["spike_population"] < 2                     # the reservoir's spikes add up
+    assert np.isclose(res.sum(), d["states"].sum() * 0.02) and d["spike_tick"].max() < 1000
     assert (tmp_path / "lsm_run.png").stat().st_size > 10000
 
 

@@ -97,3 +97,27 @@ def test_the_hold_metrics_see_a_catch_up():
     m = LR.hold_metrics(held, demo, 1000, 3000, 4.0)
     assert m["rmse_before_deg"] == 0.0
     assert m["peak_velocity_after_dps"] > 5 * m["peak_velocity_demo_dps"]
+
+
+def test_the_stability_knobs_of_the_network():
+    from host_tools.network import FixedProbability, FromList
+    from lsm_app.reservoir import lsm_network
+    base = lsm_network(n=200)
+    proj = {(q.pre, q.post): q for q in base.projections}
+    assert proj["exc", "exc"].weight.params["mu"] == pytest.approx(0.2, rel=1e-3)   # 2.828 / sqrt(200)
+    assert proj["inh", "exc"].weight.params["mu"] == pytest.approx(0.8, rel=1e-3)
+    net = lsm_network(n=2000, mu_e=0.1, mu_i=0.3, input_scaling=False)
+    proj = {(q.pre, q.post): q for q in net.projections}
+    assert proj["exc", "inh"].weight.params["mu"] == 0.1
+    assert proj["inh", "inh"].weight.params["mu"] == 0.3
+    assert isinstance(proj["inp", "exc"].connector, FixedProbability)
+    assert proj["inp", "exc"].connector.p == 0.3
+    bal = lsm_network(n=400, balanced=True, seed=3).validate()
+    proj = {(q.pre, q.post): q for q in bal.projections}
+    for post, size in (("exc", 320), ("inh", 80)):
+        e = np.asarray(proj["exc", post].connector.conns)
+        i = np.asarray(proj["inh", post].connector.conns)
+        assert isinstance(proj["exc", post].connector, FromList)
+        col = np.bincount(e[:, 1].astype(int), e[:, 2], size) - np.bincount(
+            i[:, 1].astype(int), i[:, 2], size)
+        assert np.abs(col).max() < 1e-9 and len(e) > 0.04 * 320 * size
