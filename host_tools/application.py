@@ -4,7 +4,7 @@ image on its cores by one NN flood fill, START, SYNC0, wait, extract).
 
 * :func:`load` -- regions, routing tables and kernels; the cores wait in SYNC0;
 * :func:`run` -- SYNC0 and wait for the cores to pause at the run's end;
-* :func:`Stepper` -- run in steps (FEC's run / pause / new runtime / resume, every
+* :class:`Stepper` -- run in steps (FEC's run / pause / new runtime / resume, every
   core included, the live injectors and gatherer too, so all share one clock);
 * :func:`spikes` -- (neuron, time ms) rows of a population, sorted by time;
 * :func:`matrix` -- (times ms, neuron ids, values (time, neuron)) of v / gsyn;

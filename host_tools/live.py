@@ -131,9 +131,8 @@ class LiveConnection:
         self.dropped = 0                     # packets that were not output spikes
 
     # --- in -----------------------------------------------------------------------
-    def send(self, population, ids):
-        """Inject neuron ``ids`` of injector ``population`` now (one EIEIO packet of
-        16-bit ids per 127)."""
+    def _injector_ids(self, population, ids):
+        """(reverse-tag port, ids as ints) after checking both."""
         port = self.ports.get(population)
         if port is None:
             raise KeyError(f"{population!r} is not a live injector of this network "
@@ -143,6 +142,12 @@ class LiveConnection:
         bad = [i for i in ids if not 0 <= i < size]
         if bad:
             raise ValueError(f"{population}: neuron {bad[0]} outside 0..{size - 1}")
+        return port, ids
+
+    def send(self, population, ids):
+        """Inject neuron ``ids`` of injector ``population`` now (one EIEIO packet of
+        16-bit ids per 127)."""
+        port, ids = self._injector_ids(population, ids)
         for a in range(0, len(ids), MAX_IDS_PER_PACKET):
             chunk = ids[a:a + MAX_IDS_PER_PACKET]
             self.sock.sendto(struct.pack(f"<BB{len(chunk)}H", len(chunk), 0, *chunk),
@@ -150,15 +155,7 @@ class LiveConnection:
 
     def send_at(self, population, tick, ids):
         """Inject neuron ``ids`` of injector ``population`` at board tick ``tick``."""
-        port = self.ports.get(population)
-        if port is None:
-            raise KeyError(f"{population!r} is not a live injector of this network "
-                           f"(injectors: {', '.join(self.ports) or 'none'})")
-        ids = [int(i) for i in ids]
-        size = self._sizes[population]
-        bad = [i for i in ids if not 0 <= i < size]
-        if bad:
-            raise ValueError(f"{population}: neuron {bad[0]} outside 0..{size - 1}")
+        _port, ids = self._injector_ids(population, ids)
         x, y, p = self.endpoints.injectors[population][3]
         for a in range(0, len(ids), MAX_TIMED_IDS_PER_PACKET):
             msg = EieioData(EieioType.KEY_32_BIT, tuple(ids[a:a + MAX_TIMED_IDS_PER_PACKET]),
