@@ -8,6 +8,7 @@ from spinn_emu.consts import CpuState, Signal
 from spinn_emu.protocol import regions as L
 from spinn_emu.protocol.scp import ScpRequest, encode_request
 from spinn_emu.protocol.sdp import SdpMessage
+from spinn_emu.protocol.simulation import CMD_RUNTIME, SIMULATION_CONTROL_PORT
 from host_tools import controller as ctl
 from host_tools import application as app
 from host_tools.mapping import map_network
@@ -17,7 +18,6 @@ from host_tools.transport import ScpConnection
 
 pytestmark = pytest.mark.board
 APP = 90
-CMD_RUNTIME = 7          # FEC SDP_RUNNING_MESSAGE_CODES.SDP_NEW_RUNTIME_ID_CODE
 
 
 def test_pause_new_runtime_and_resume(booted_board):
@@ -37,7 +37,8 @@ def test_pause_new_runtime_and_resume(booted_board):
         for s in m.slices:             # new runtime to every core, on its SDP port 3
             req = encode_request(ScpRequest(CMD_RUNTIME, 1, 150, 0, 100, b"\0\0\0\0"))
             (x, y), p = m.where(s)
-            conn.send_sdp(SdpMessage(0x07, 0, (3 << 5) | p, 0xFF, x, y, 0, 0, req))
+            conn.send_sdp(SdpMessage(0x07, 0, (SIMULATION_CONTROL_PORT << 5) | p, 0xFF,
+                                     x, y, 0, 0, req))
         ctl.wait_for_state(conn, APP, CpuState.CPU_STATE_SYNC1, n)
         ctl.send_signal(conn, Signal.SIG_SYNC1, APP)
         ctl.wait_for_state(conn, APP, CpuState.CPU_STATE_PAUSE, n, timeout=60)
