@@ -90,7 +90,7 @@ def realtime_tracking(conn, host, res, seconds=5.0):
         lsm.close()
         lsm.stop()
     th = np.asarray(log.theta_ms)
-    ref = E._phase_ref(res["ref_period"], per, len(th))
+    ref = E.phase_ref(res["ref_period"], per, len(th))
     rmse = math.degrees(float(np.sqrt(np.mean((th - ref) ** 2))))
     lat = np.asarray(log.latency_ms)
     say(f"real time: {seconds:g} s of the trained LSM in closed loop at 1 ms per tick in "

@@ -27,7 +27,7 @@ from lsm_app.arm import Arm
 CYCLE_S = loop.CYCLE_MS / 1000.0
 
 
-def _phase_ref(demo_period_theta, k0, n_ms):
+def phase_ref(demo_period_theta, k0, n_ms):
     """The demonstrated angle (one recorded period, phase 0 at window 0) for the ms
     from window ``k0`` on."""
     per_ms = len(demo_period_theta)
@@ -69,7 +69,7 @@ def run(board, *, period_s=4.0, demo_periods=3, track_s=5.0, free_s=1.0, hold_s=
     n_track = int(round(track_s / CYCLE_S))
     track = loop.run_loop(board, arm, lsm, n_track, enc, first_command=first(demo),
                           target=target, progress=progress)
-    ref = _phase_ref(ref_period, k0, len(track.theta_ms))
+    ref = phase_ref(ref_period, k0, len(track.theta_ms))
     t_lsm = np.asarray(track.theta_ms)
     out["track"] = dict(theta=t_lsm, ref=ref,
                         rmse_deg=math.degrees(float(np.sqrt(np.mean((t_lsm - ref) ** 2)))))
@@ -78,7 +78,7 @@ def run(board, *, period_s=4.0, demo_periods=3, track_s=5.0, free_s=1.0, hold_s=
     zero = loop.run_loop(board, arm, loop.zero_controller(arm), n_track, enc,
                          first_command=loop.zero_controller(arm)(0, None, None, 0, arm),
                          target=target)
-    ref_z = _phase_ref(ref_period, k1, len(zero.theta_ms))
+    ref_z = phase_ref(ref_period, k1, len(zero.theta_ms))
     t_zero = np.asarray(zero.theta_ms)
     out["zero"] = dict(theta=t_zero, ref=ref_z,
                        rmse_deg=math.degrees(float(np.sqrt(np.mean((t_zero - ref_z) ** 2)))))
@@ -101,7 +101,7 @@ def run(board, *, period_s=4.0, demo_periods=3, track_s=5.0, free_s=1.0, hold_s=
                  f"{after_s:g} s after)")
         log = loop.run_loop(board, arm, ctl, n_trial, enc, events=dict(events),
                             first_command=cmds[k2 % per], target=target)
-        ref = _phase_ref(ref_period, k2, len(log.theta_ms))
+        ref = phase_ref(ref_period, k2, len(log.theta_ms))
         m = LR.hold_metrics(log.theta_ms, ref, hold_c * loop.CYCLE_MS, rel_c * loop.CYCLE_MS,
                             period_s)
         trials[name] = dict(theta=np.asarray(log.theta_ms), ref=ref, metrics=m,
