@@ -1,14 +1,15 @@
 """``spinn_emu golden-check [DIR...]``: run the golden traces through the chip kernels.
 
 Every ``*.json`` file under each DIR (recursively; default the project's own
-copy, ``tests/golden``) is one golden case: IF_curr_exp, IZK_curr_exp or
-SpikeSourcePoisson (format: ``tests/golden/README.md``).  Each is
+copy, ``tests/golden``) is one golden case: IF_curr_exp, IF_cond_exp,
+IZK_curr_exp or SpikeSourcePoisson (format: ``tests/golden/README.md``).  Each is
 run through the same compiled kernel functions the emulated chip calls
 (:mod:`spinn_emu.core.kernels`), and every output word is compared exactly:
 
-* neurons: V / isyn_exc / isyn_inh (and U) at the recording point of every
-  tick, the spike ticks, the chip-side constants, and the end-of-tick state
-  in ``extra``;
+* neurons: V / isyn_exc / isyn_inh (and U; for IF_cond_exp also gsyn_exc /
+  gsyn_inh) at the recording point of every tick, the spike ticks, the
+  chip-side constants, and the series in ``extra`` (the end-of-tick state;
+  for IF_cond_exp also the conductance currents i_exc / i_inh);
 * Poisson: the counts of every source in every tick, the totals, the first 64
   RNG outputs, the RNG state after init and at the end, and the per-source
   constants.
@@ -31,6 +32,7 @@ import numpy as np
 DEFAULT_DIR = Path(__file__).resolve().parent.parent / "tests" / "golden"
 
 MODEL_LIF = "IF_curr_exp"
+MODEL_LIF_COND = "IF_cond_exp"
 MODEL_IZK = "IZK_curr_exp"
 MODEL_POISSON = "SpikeSourcePoisson"
 
@@ -135,15 +137,14 @@ def _neuron_inputs(case: dict):
     return n_ticks, w_exc, w_inh, shifts, words
 
 
-def _run_lif(case: dict) -> tuple[str | None, int]:
-    from .core.kernels import lif as L
+def _lif_constants(L, core) -> dict:
+    """The chip-side constants of a LIF core (IF_curr_exp or IF_cond_exp: ``L`` is
+    :mod:`.lif` or :mod:`.lif_cond`, which share these rows)."""
     from .core.kernels.exp_synapse import (
         SYN_DECAY_EXC, SYN_DECAY_INH, SYN_INIT_EXC, SYN_INIT_INH,
     )
-    n_ticks, w_exc, w_inh, shifts, words = _neuron_inputs(case)
-    core = L.lif_initialise(words, 1)
     p, st, sy = core.params, core.state, core.syn
-    consts = {
+    return {
         "exp_tc": int(p[L.P_EXP_TC, 0]), "r_membrane": int(p[L.P_R_MEMBRANE, 0]),
         "t_refract": int(p[L.P_T_REFRACT, 0]), "v_rest": int(p[L.P_V_REST, 0]),
         "v_reset": int(p[L.P_V_RESET, 0]), "i_offset": int(p[L.P_I_OFFSET, 0]),
@@ -153,11 +154,18 @@ def _run_lif(case: dict) -> tuple[str | None, int]:
         "decay_inh": int(sy[SYN_DECAY_INH, 0]), "init_inh": int(sy[SYN_INIT_INH, 0]),
         "isyn_exc_init": int(st[L.S_ISYN_EXC, 0]), "isyn_inh_init": int(st[L.S_ISYN_INH, 0]),
     }
+
+
+def _run_lif_core(case, L, core, rec_series) -> tuple[dict, list[int]]:
+    """Drive a one-neuron LIF core through the case's ring-buffer values: the
+    ``rec_series`` (name -> record row) at the recording point, the state in ``extra``."""
+    n_ticks, w_exc, w_inh, shifts, _ = _neuron_inputs(case)
+    st = core.state
     syns = np.zeros(2, dtype=np.uint16)
     rec = core.new_record()
     spiked = core.new_spiked()
-    out = {k: [] for k in ("v", "isyn_exc", "isyn_inh", "refract_timer", "v_end",
-                           "refract_timer_end", "isyn_exc_end", "isyn_inh_end")}
+    out = {k: [] for k in (*rec_series, "refract_timer", "v_end", "refract_timer_end",
+                           "isyn_exc_end", "isyn_inh_end")}
     spikes = []
     for t in range(n_ticks):
         syns[0] = w_exc[t]
@@ -165,14 +173,40 @@ def _run_lif(case: dict) -> tuple[str | None, int]:
         out["refract_timer"].append(int(st[L.S_REFRACT, 0]))
         if core.tick(syns, shifts, rec, spiked):
             spikes.append(t)
-        out["v"].append(int(rec[L.REC_V, 0]))
-        out["isyn_exc"].append(int(rec[L.REC_EXC, 0]))
-        out["isyn_inh"].append(int(rec[L.REC_INH, 0]))
+        for name, row in rec_series.items():
+            out[name].append(int(rec[row, 0]))
         out["v_end"].append(int(st[L.S_V, 0]))
         out["refract_timer_end"].append(int(st[L.S_REFRACT, 0]))
         out["isyn_exc_end"].append(int(st[L.S_ISYN_EXC, 0]))
         out["isyn_inh_end"].append(int(st[L.S_ISYN_INH, 0]))
+    return out, spikes
+
+
+def _run_lif(case: dict) -> tuple[str | None, int]:
+    from .core.kernels import lif as L
+    n_ticks, _, _, _, words = _neuron_inputs(case)
+    core = L.lif_initialise(words, 1)
+    consts = _lif_constants(L, core)
+    out, spikes = _run_lif_core(case, L, core, {
+        "v": L.REC_V, "isyn_exc": L.REC_EXC, "isyn_inh": L.REC_INH})
     return _compare_neuron(case, out, spikes, consts, ("v", "isyn_exc", "isyn_inh")), n_ticks
+
+
+def _run_lif_cond(case: dict) -> tuple[str | None, int]:
+    """IF_cond_exp (tests/golden/README.md §7): isyn = the raw g, gsyn = G = g >> 10,
+    extra.i_exc / i_inh = the kernel's own currents (record rows)."""
+    from .core.kernels import lif_cond as C
+    n_ticks, _, _, _, words = _neuron_inputs(case)
+    core = C.lif_cond_initialise(words, 1)
+    consts = _lif_constants(C, core)
+    consts.update(e_rev_E=int(core.params[C.P_V_REV_E, 0]),
+                  e_rev_I=int(core.params[C.P_V_REV_I, 0]), input_shift=C.INPUT_SHIFT)
+    names = ("v", "isyn_exc", "isyn_inh", "gsyn_exc", "gsyn_inh")
+    out, spikes = _run_lif_core(case, C, core, {
+        "v": C.REC_V, "isyn_exc": C.REC_ISYN_EXC, "isyn_inh": C.REC_ISYN_INH,
+        "gsyn_exc": C.REC_EXC, "gsyn_inh": C.REC_INH,
+        "i_exc": C.REC_I_EXC, "i_inh": C.REC_I_INH})
+    return _compare_neuron(case, out, spikes, consts, names), n_ticks
 
 
 def _run_izk(case: dict) -> tuple[str | None, int]:
@@ -315,7 +349,18 @@ def _run_poisson(case: dict) -> tuple[str | None, int]:
     return d.first, n_ticks
 
 
-_RUNNERS = {MODEL_LIF: _run_lif, MODEL_IZK: _run_izk, MODEL_POISSON: _run_poisson}
+MODEL_EXPANDER = "synapse_expander"
+
+
+def _run_expander(case: dict) -> tuple[str | None, int]:
+    from .core.kernels.synapse_expander import run_golden_case
+    return run_golden_case(case)
+
+
+_RUNNERS = {MODEL_LIF: _run_lif, MODEL_LIF_COND: _run_lif_cond, MODEL_IZK: _run_izk,
+            MODEL_POISSON: _run_poisson, MODEL_EXPANDER: _run_expander}
+#: what the second number of a PASS line counts, per model (default: ticks)
+_UNITS = {MODEL_EXPANDER: "words"}
 
 
 def run_case(case: dict) -> tuple[str | None, int]:
@@ -365,9 +410,9 @@ def collect(dirs: list[str]) -> tuple[list[tuple[Path, Path]], str | None]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="spinn_emu golden-check",
-        description="Run the golden traces (IF_curr_exp, IZK_curr_exp, SpikeSourcePoisson) "
-                    "through the emulator's fixed-point kernels and compare every output "
-                    "word bit-exactly.")
+        description="Run the golden traces (IF_curr_exp, IF_cond_exp, IZK_curr_exp, "
+                    "SpikeSourcePoisson) through the emulator's fixed-point kernels and "
+                    "compare every output word bit-exactly.")
     parser.add_argument("dirs", nargs="*", metavar="DIR",
                         help="directory searched recursively for *.json golden files "
                              f"(or a single .json file); default {DEFAULT_DIR}")
@@ -398,7 +443,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         if first is None:
             n_pass += 1
-            print(f"PASS {name} ({n_ticks} ticks)")
+            print(f"PASS {name} ({n_ticks} {_UNITS.get(case.get('model'), 'ticks')})")
         else:
             n_fail += 1
             print(f"FAIL {name}: {first}")

@@ -1,8 +1,8 @@
 """A worker's compiled cores: one tick's work for all of them in two numba calls.
 
-The neuron cores (``lif``, ``izk``), Poisson sources and spike arrays a worker runs are a
-*batch*. Their state lives in a few flat arrays, one *arena* per dtype: when the
-batch is made, every array a kernel names in ``batch_fields`` is copied into
+The neuron cores (``lif``, ``lif_cond``, ``izk``), Poisson sources and spike arrays a
+worker runs are a *batch*. Their state lives in a few flat arrays, one *arena* per
+dtype: when the batch is made, every array a kernel names in ``batch_fields`` is copied into
 its arena and the kernel's attribute rebound to that slice (reshaped, still
 C-contiguous), so the kernel object, SC&MP and provenance go on seeing the same
 state, and the pinned SDRAM of its recording channels moves with it

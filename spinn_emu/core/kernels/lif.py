@@ -80,9 +80,12 @@ def lif_ceil_accum(x):
 
 
 @njit(cache=True)
-def _lif_init(words, n, params, syn, state):
-    n_steps = np.int64(words[0])
-    base = 1
+def lif_neuron_init(words, base, n, n_steps, params, state):
+    """Read ``n`` LIF ``neuron_params_t`` from ``words[base]`` (``neuron_model_initialise``).
+
+    Fills the ``P_*`` rows up to ``P_T_REFRACT`` and ``S_V``/``S_REFRACT``; returns the
+    index after them.  Shared with IF_cond_exp (:mod:`.lif_cond`).
+    """
     for i in range(n):
         w = base + i * LIF_NEURON_WORDS
         v_init = np.int32(words[w + 0])
@@ -103,7 +106,13 @@ def _lif_init(words, n, params, syn, state):
         state[S_REFRACT, i] = refract_init
         params[P_V_RESET, i] = v_reset
         params[P_T_REFRACT, i] = lif_ceil_accum(kdivk(t_refract_ms, ts))
-    base += n * LIF_NEURON_WORDS
+    return base + n * LIF_NEURON_WORDS
+
+
+@njit(cache=True)
+def _lif_init(words, n, params, syn, state):
+    n_steps = np.int64(words[0])
+    base = lif_neuron_init(words, 1, n, n_steps, params, state)
     for i in range(n):
         params[P_V_THRESH, i] = np.int32(words[base + i])
     base += n

@@ -98,18 +98,30 @@ def parse_core_params(raw, max_neurons: int = MAX_NEURONS_PER_CORE) -> CoreParam
 LIF_DEFAULTS = dict(v=-65.0, v_rest=-65.0, cm=1.0, tau_m=20.0, i_offset=0.0, v_reset=-65.0,
                     tau_refrac=0.1, v_thresh=-50.0, tau_syn_E=5.0, isyn_exc=0.0,
                     tau_syn_I=5.0, isyn_inh=0.0)
+#: IF_cond_exp defaults (builds/if_cond_exp_base.py)
+LIF_COND_DEFAULTS = dict(v=-65.0, v_rest=-65.0, cm=1.0, tau_m=20.0, i_offset=0.0,
+                         v_reset=-65.0, tau_refrac=0.1, v_thresh=-50.0, tau_syn_E=5.0,
+                         tau_syn_I=5.0, e_rev_E=0.0, e_rev_I=-70.0, isyn_exc=0.0,
+                         isyn_inh=0.0)
 #: IZK_curr_exp defaults (builds/izk_curr_exp_base.py)
 IZK_DEFAULTS = dict(a=0.02, b=0.2, c=-65.0, d=2.0, v=-70.0, u=-14.0, i_offset=0.0,
                     v_thresh=30.0, tau_syn_E=5.0, isyn_exc=0.0, tau_syn_I=5.0, isyn_inh=0.0)
 
 LIF_NEURON_WORDS = 9
 IZK_NEURON_WORDS = 9
+#: input_type_params_t of the conductance input type: V_rev_E, V_rev_I
+COND_INPUT_WORDS = 2
 SYN_PARAM_WORDS = 5
+#: NEURON_PARAMS words per neuron: LIF and IZK (neuron + threshold + synapses)
+NEURON_WORDS_PER_NEURON = LIF_NEURON_WORDS + 1 + SYN_PARAM_WORDS
+#: NEURON_PARAMS words per neuron: IF_cond_exp (neuron + input type + threshold + synapses)
+LIF_COND_WORDS_PER_NEURON = LIF_NEURON_WORDS + COND_INPUT_WORDS + 1 + SYN_PARAM_WORDS
 
 
-def neuron_params_n_words(n: int) -> int:
-    """Words of the NEURON_PARAMS region for n LIF or IZK neurons (both 9 + 1 + 5 per neuron)."""
-    return 1 + n * (LIF_NEURON_WORDS + 1 + SYN_PARAM_WORDS)
+def neuron_params_n_words(n: int, per_neuron: int = NEURON_WORDS_PER_NEURON) -> int:
+    """Words of the NEURON_PARAMS region for n neurons of ``per_neuron`` words each (LIF
+    and IZK 9 + 1 + 5, the default; IF_cond_exp 9 + 2 + 1 + 5), plus n_steps."""
+    return 1 + n * per_neuron
 
 
 def _syn_words(p, dt_ms):
@@ -130,6 +142,29 @@ def lif_param_words(neurons: Sequence[Mapping], n_steps: int = 1, dt_ms: float =
     for p in ps:
         out += [s(p["v"]), s(p["v_rest"]), s(p["cm"]), s(p["tau_m"]), s(p["i_offset"]),
                 s(p["v_reset"]), s(p["tau_refrac"]), 0, s(dt_ms)]
+    out += [s(p["v_thresh"]) for p in ps]
+    for p in ps:
+        out += _syn_words(p, dt_ms)
+    return out
+
+
+def lif_cond_param_words(neurons: Sequence[Mapping], n_steps: int = 1,
+                         dt_ms: float = 1.0) -> list:
+    """What sPyNNaker 7.x writes for IF_cond_exp neurons (PyNN names; missing keys take
+    :data:`LIF_COND_DEFAULTS`): one block per component, as ``neuron_impl_standard``::
+
+        [n_steps] + n * [V, V_rest, c_m, tau_m, I_offset, V_reset, tau_refrac, 0, dt]
+                  + n * [e_rev_E, e_rev_I] + n * [v_thresh]
+                  + n * [tau_syn_E, isyn_exc, tau_syn_I, isyn_inh, dt]
+    """
+    s = encode_s1615
+    ps = [{**LIF_COND_DEFAULTS, **p} for p in neurons]
+    out = [n_steps]
+    for p in ps:
+        out += [s(p["v"]), s(p["v_rest"]), s(p["cm"]), s(p["tau_m"]), s(p["i_offset"]),
+                s(p["v_reset"]), s(p["tau_refrac"]), 0, s(dt_ms)]
+    for p in ps:
+        out += [s(p["e_rev_E"]), s(p["e_rev_I"])]
     out += [s(p["v_thresh"]) for p in ps]
     for p in ps:
         out += _syn_words(p, dt_ms)
@@ -158,17 +193,24 @@ def build_lif_params(neurons: Sequence[Mapping], n_steps: int = 1, dt_ms: float 
     return _pack(lif_param_words(neurons, n_steps, dt_ms))
 
 
+def build_lif_cond_params(neurons: Sequence[Mapping], n_steps: int = 1,
+                          dt_ms: float = 1.0) -> bytes:
+    return _pack(lif_cond_param_words(neurons, n_steps, dt_ms))
+
+
 def build_izk_params(neurons: Sequence[Mapping], n_steps: int = 1, dt_ms: float = 1.0) -> bytes:
     return _pack(izk_param_words(neurons, n_steps, dt_ms))
 
 
-def parse_neuron_params(raw, n_neurons: int) -> np.ndarray:
-    """-> the uint32 host words, checked for size and n_steps (the model maths is the kernel's)."""
+def parse_neuron_params(raw, n_neurons: int,
+                        per_neuron: int = NEURON_WORDS_PER_NEURON) -> np.ndarray:
+    """-> the uint32 host words, checked for size (``per_neuron`` words a neuron: 15 for
+    LIF/IZK, 17 for IF_cond_exp) and n_steps (the model maths is the kernel's)."""
     w = _words(raw, "neuron params")
-    need = neuron_params_n_words(n_neurons)
+    need = neuron_params_n_words(n_neurons, per_neuron)
     if w.size != need:
         raise ProtocolError(f"neuron params: {w.size} words, {need} expected for {n_neurons} "
-                            "neurons (1 + 15 per neuron)")
+                            f"neurons (1 + {per_neuron} per neuron)")
     if w[0] == 0:
         raise ProtocolError("neuron params: n_steps_per_timestep is 0")
     return w

@@ -18,6 +18,8 @@ from .common import _need, _pack, _words, bit_field_words
 
 #: matrix variables of the standard neuron impl, in recording-channel order
 LIF_RECORDABLES = ("v", "gsyn_exc", "gsyn_inh")
+#: IF_cond_exp: the same three; gsyn is the conductance G = g >> 10 (µS), as sPyNNaker
+LIF_COND_RECORDABLES = LIF_RECORDABLES
 #: IZK: sPyNNaker 7.4.1 records the same three; a 4th, "u", is our extension
 IZK_RECORDABLES = ("v", "gsyn_exc", "gsyn_inh", "u")
 BITFIELD_RECORDABLES = ("spikes",)
@@ -54,7 +56,7 @@ def _ceil2(n):
 def build_neuron_recording(n_neurons: int, rates: Mapping[str, int] | None = None,
                            neurons: Mapping[str, Sequence[int]] | None = None,
                            model: str = "lif") -> bytes:
-    """NEURON_RECORDING for ``model`` ("lif" or "izk").
+    """NEURON_RECORDING for ``model`` ("lif", "lif_cond" or "izk").
 
     ``rates``: sampling interval in ticks per variable ("v", "gsyn_exc", "gsyn_inh",
     "spikes", and for izk optionally "u"; absent = 0 = not recorded). ``neurons``: the
@@ -64,11 +66,12 @@ def build_neuron_recording(n_neurons: int, rates: Mapping[str, int] | None = Non
         n_vars x [rate, n_recording, element_size, uint16 indices[ceil2(n)]]
         n_bitfield_vars x [rate, n_recording, uint16 indices[ceil2(n)]]
     """
-    if model not in ("lif", "izk"):
+    if model not in ("lif", "lif_cond", "izk"):
         raise ProtocolError(f"unknown model {model!r}")
     rates = dict(rates or {})
     neurons = dict(neurons or {})
-    names = LIF_RECORDABLES if model == "lif" else IZK_RECORDABLES
+    names = {"lif": LIF_RECORDABLES, "lif_cond": LIF_COND_RECORDABLES,
+             "izk": IZK_RECORDABLES}[model]
     unknown = set(rates) - set(names) - set(BITFIELD_RECORDABLES)
     if unknown:
         raise ProtocolError(f"{model} cannot record {sorted(unknown)}")

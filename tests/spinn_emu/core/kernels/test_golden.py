@@ -17,7 +17,7 @@ from spinn_emu.core.kernels import poisson as P
 # the project's own copy, tests/golden (tests/spinn_emu/core/kernels -> tests = parents[3])
 GOLDEN = (Path(__file__).resolve().parents[3] / "golden").resolve()
 FILES = sorted(GOLDEN.rglob("*.json")) if GOLDEN.is_dir() else []
-MODELS = ("IF_curr_exp", "IZK_curr_exp", "SpikeSourcePoisson")
+MODELS = ("IF_curr_exp", "IF_cond_exp", "IZK_curr_exp", "SpikeSourcePoisson")
 
 
 def _load(rel):
@@ -41,7 +41,7 @@ def test_golden_set_is_in_the_repository_and_not_empty():
     """A missing or emptied golden set must fail, never pass by running nothing."""
     assert GOLDEN == golden.DEFAULT_DIR
     assert (GOLDEN / "README.md").is_file(), f"golden README missing under {GOLDEN}"
-    assert len(FILES) >= 17, f"only {len(FILES)} golden cases under {GOLDEN}"
+    assert len(FILES) >= 21, f"only {len(FILES)} golden cases under {GOLDEN}"
     for model in MODELS:
         assert _cases(model), f"no golden case for {model} under {GOLDEN}"
 
@@ -66,7 +66,10 @@ def test_golden_case_bit_exact(path):
         case = json.load(f)
     first, n_ticks = golden.run_case(case)
     assert first is None, f"{path.name}: {first}"
-    assert n_ticks == case["n_ticks"]
+    if case["model"] == golden.MODEL_EXPANDER:
+        assert n_ticks > 0                          # words checked
+    else:
+        assert n_ticks == case["n_ticks"]
 
 
 def test_golden_check_main(capsys):

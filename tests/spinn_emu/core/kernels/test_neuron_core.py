@@ -60,7 +60,8 @@ def network(neurons, sources=(), *, model="lif", shifts=(5, 5), rates=None, rec_
     n = len(neurons)
     pt, mat = rules.build_synaptic_data(list(sources), max_atoms_per_core=max_atoms,
                                     max_delay_slots=max_delay)
-    build = L.build_lif_params if model == "lif" else L.build_izk_params
+    build = {"lif": L.build_lif_params, "izk": L.build_izk_params,
+             "lif_cond": L.build_lif_cond_params}[model]
     out = {
         R.SYSTEM: L.build_system_region(model, pacing=L.PACING_FAST),
         R.CORE_PARAMS: L.build_core_params(
