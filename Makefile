@@ -20,6 +20,16 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e ".[test,plot]" --config-settings editable_mode=compat
 	@touch $(STAMP)
 
+# Unmodified sPyNNaker 1!7.4.1 (tests/spynnaker) pins its own numpy and PyNN: a venv of its own.
+SPY_VENV  := .venv-spynnaker
+SPY_STAMP := $(SPY_VENV)/.installed
+
+$(SPY_STAMP):
+	@test -x $(SPY_VENV)/bin/python || $(PYTHON) -m venv $(SPY_VENV)
+	$(SPY_VENV)/bin/python -m pip install -q --upgrade pip
+	$(SPY_VENV)/bin/python -m pip install -q "sPyNNaker==1!7.4.1"
+	@touch $(SPY_STAMP)
+
 demo: $(STAMP)
 	$(PY) -m lsm_app.demo
 
@@ -27,10 +37,11 @@ demo: $(STAMP)
 # board processes of the later tests load them instead of compiling them.
 # The board and interop tests run twice: with the default workers, then with one
 # chip per worker process (--workers 4).
-test: $(STAMP)
+test: $(STAMP) $(SPY_STAMP)
 	$(PY) -m spinn_emu golden-check
 	$(PY) -m pytest -q -rs tests/spinn_emu tests/host_tools tests/lsm_app tests/board tests/interop
 	SPINN_EMU_TEST_WORKERS=4 $(PY) -m pytest -q -rs tests/board tests/interop
+	SPINN_EMU_SPYNNAKER_PYTHON=$(SPY_VENV)/bin/python $(PY) -m pytest -q -rs tests/spynnaker
 
 # The reference simulators live in a venv of their own, so make test never installs them.
 BENCH_VENV  := .venv-bench
@@ -49,4 +60,4 @@ emu: $(STAMP)
 	$(VENV)/bin/spinn_emu boot --board spinn3
 
 clean:
-	rm -rf $(VENV) $(BENCH_VENV) .numba_cache .pytest_cache
+	rm -rf $(VENV) $(BENCH_VENV) $(SPY_VENV) .numba_cache .pytest_cache

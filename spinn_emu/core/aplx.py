@@ -1,13 +1,18 @@
-"""The board's side of application images: which built-in kernel a name selects.
+"""The board's side of application images: which built-in kernel an image selects.
 
-The image format itself (a 32-byte descriptor, docs/aplx.md) is in
-:mod:`spinn_emu.protocol.aplx`. Any bytes that are not such an image, or
-that name no kernel here, leave the core in RTE with the reason in its
-IOBUF; nothing received is ever executed.
+Two kinds of image select a kernel (docs/aplx.md; formats in
+:mod:`spinn_emu.protocol.aplx`): our 32-byte descriptor naming a kernel, and a
+real SpiNNaker APLX whose build name is one of the sPyNNaker / FEC 7.4.1
+binaries in :data:`EMULATED_BINARIES` (high-level emulation: our own
+implementation of what that binary does, on the regions its host side writes).
+Anything else leaves the core in RTE with the reason (and a real binary's name)
+in its IOBUF; nothing received is ever executed.
 """
 import importlib
 
-from spinn_emu.protocol.aplx import IMAGE_SIZE, build_image as _build_image, parse_image as _parse
+from spinn_emu.protocol.aplx import (APLX_SEARCH_BYTES, IMAGE_MAGIC, IMAGE_SIZE,
+                                     build_image as _build_image, find_build_name,
+                                     looks_like_aplx, parse_image as _parse)
 from spinn_emu.protocol.errors import ProtocolError
 
 # kernel name -> "module:Class"
@@ -17,11 +22,26 @@ KERNELS = {
     "gatherer": "spinn_emu.core.kernels.gatherer:LivePacketGatherer",
     "lif": "spinn_emu.core.kernels.neuron_core:LifNeuronCore",
     "izk": "spinn_emu.core.kernels.neuron_core:IzkNeuronCore",
+    "lif_cond": "spinn_emu.core.kernels.neuron_core:LifCondNeuronCore",
     "poisson": "spinn_emu.core.kernels.poisson_core:PoissonSourceCore",
     "array": "spinn_emu.core.kernels.spike_array:SpikeSourceArrayCore",
+    "neuron_expander": "spinn_emu.core.kernels.neuron_expander:NeuronExpander",
+    "synapse_expander": "spinn_emu.core.kernels.synapse_expander_core:SynapseExpander",
 }
 
-__all__ = ["IMAGE_SIZE", "KERNELS", "ImageError", "build_image", "kernel_class", "parse_image"]
+#: sPyNNaker / FEC 1!7.4.1 binaries (application name, as in the APLX's build name)
+#: -> the kernel that emulates them on the regions the 7.4.1 host writes.
+EMULATED_BINARIES = {
+    "IF_curr_exp": "lif",
+    "IZK_curr_exp": "izk",
+    "IF_cond_exp": "lif_cond",
+    "neuron_expander": "neuron_expander",
+    "reverse_iptag_multicast_source": "injector",
+    "synapse_expander": "synapse_expander",
+}
+
+__all__ = ["APLX_SEARCH_BYTES", "EMULATED_BINARIES", "IMAGE_SIZE", "KERNELS", "Image",
+           "ImageError", "build_image", "identify_image", "kernel_class", "parse_image"]
 
 
 class ImageError(Exception):
@@ -44,6 +64,37 @@ def parse_image(raw):
     if name not in KERNELS:
         raise ImageError(f"unknown kernel {name!r}")
     return name
+
+
+class Image:
+    """What an image selects: ``kernel`` (a key of :data:`KERNELS`) and, for a real
+    APLX, ``binary``, the application it is (None for our own descriptor)."""
+
+    __slots__ = ("kernel", "binary")
+
+    def __init__(self, kernel, binary=None):
+        self.kernel = kernel
+        self.binary = binary
+
+    def __repr__(self):
+        return f"Image({self.kernel!r}, binary={self.binary!r})"
+
+
+def identify_image(raw):
+    """-> :class:`Image` for the bytes at a load address (``raw``: at least
+    IMAGE_SIZE bytes; up to APLX_SEARCH_BYTES for a real APLX), or raise
+    ImageError naming the problem (and the binary, if it is a real one)."""
+    raw = bytes(raw)
+    if raw[:len(IMAGE_MAGIC)] == IMAGE_MAGIC:
+        return Image(parse_image(raw))
+    if looks_like_aplx(raw):
+        name = find_build_name(raw, known=EMULATED_BINARIES)
+        if name in EMULATED_BINARIES:
+            return Image(EMULATED_BINARIES[name], name)
+        what = f"binary {name!r}" if name else "an APLX without a build name"
+        raise ImageError(f"{what} is not emulated (emulated: "
+                         f"{', '.join(sorted(EMULATED_BINARIES))}); nothing is executed")
+    return Image(parse_image(raw))          # raises with the magic in the message
 
 
 def kernel_class(name):

@@ -9,7 +9,8 @@ STOP (any state) --> IDLE; EXIT --> EXIT; bad image --> RTE (reason in IOBUF).
 import logging
 
 from spinn_emu import consts as C
-from spinn_emu.core.aplx import IMAGE_SIZE, ImageError, kernel_class, parse_image
+from spinn_emu.core.aplx import (APLX_SEARCH_BYTES, IMAGE_SIZE, ImageError, identify_image,
+                                 kernel_class)
 from spinn_emu.memory import MemoryFault
 from spinn_emu.protocol.simulation import (CMD_CLEAR_IOBUF, CMD_PAUSE, CMD_PROVENANCE_EXIT,
                                            CMD_RUNTIME, CMD_STOP, SIMULATION_CONTROL_PORT)
@@ -32,6 +33,8 @@ class AppCore:
         self.p = p
         self.vcpu = C.VCPU_BASE + C.VCPU_SIZE * p
         self.kernel = None
+        self.binary = None              # the real APLX (sPyNNaker/FEC) it emulates, if any
+        self.initialised = False        # the kernel's start-up ran (READY is then a run's end)
         self.iobuf = 0
         self._end_tick = None           # first tick this core will not run (None: no end)
         self.pending_run_ticks = None   # set by SDP port 3 CMD_RUNTIME
@@ -118,18 +121,38 @@ class AppCore:
         self.chip.set_core_app_id(self.p, app_id)
         self.state = S.CPU_STATE_INIT
         try:
-            raw = self.chip.mem.read(image_addr, IMAGE_SIZE)
-            name = parse_image(raw)
+            image = identify_image(self._image_bytes(image_addr))
         except (ImageError, MemoryFault) as e:
             self._rte(f"load at 0x{image_addr:08x} refused: {e}")
             return
+        name = image.binary or image.kernel
         self.chip.mem.write(self.vcpu + VCPU_OFF_APP_NAME, name.encode().ljust(16, b"\0")[:16])
-        self.kernel = kernel_class(name)(self)
-        self.log(f"SARK: app {app_id} kernel {name!r} loaded on core {self.p}\n")
+        self.binary = image.binary
+        self.initialised = False
+        self.kernel = kernel_class(image.kernel)(self)
+        if image.binary:
+            self.log(f"SARK: app {app_id} binary {image.binary!r} emulated by kernel "
+                     f"{image.kernel!r} on core {self.p}\n")
+            log.info("chip %s core %d: binary %r emulated by kernel %r", self.chip.me, self.p,
+                     image.binary, image.kernel)
+        else:
+            self.log(f"SARK: app {app_id} kernel {name!r} loaded on core {self.p}\n")
         if wait:
             self.state = S.CPU_STATE_WAIT
         else:
             self._start_kernel()
+
+    def _image_bytes(self, addr):
+        """The image at ``addr``: our descriptor, or as much of a real APLX as the
+        build name may be in (less where the memory ends)."""
+        mem = self.chip.mem
+        head = mem.read(addr, IMAGE_SIZE)
+        for size in (APLX_SEARCH_BYTES, APLX_SEARCH_BYTES // 4):
+            try:
+                return mem.read(addr, size)
+            except MemoryFault:
+                continue
+        return head
 
     def _start_kernel(self):
         """The application's start-up (c_main) runs after SC&MP has answered
@@ -140,6 +163,7 @@ class AppCore:
     def _initialise(self, kernel):
         if kernel is not self.kernel or self.state != S.CPU_STATE_INIT:
             return                                          # stopped or reloaded meanwhile
+        self.initialised = True
         beat = getattr(self.chip, "beat", None)
         if beat is not None:
             beat(KERNEL_LOAD_GRACE)                         # numba may compile (cold cache)
@@ -151,10 +175,20 @@ class AppCore:
         except Exception as e:                              # a bad region must not kill the chip
             self._rte(f"{self.kernel.name}: configuration rejected: {e!r}")
             return
+        if getattr(self.kernel, "completes", False):
+            # a system application (an expander) whose c_main returns: FINISHED
+            self.state = S.CPU_STATE_EXIT
+            return
         self.overruns = 0
         self.time_base = None
-        self.next_sync = S.CPU_STATE_SYNC1
-        self.state = S.CPU_STATE_SYNC0
+        if self.binary:
+            # FEC simulation_run: spin1_start_paused, PAUSED until the host's CMD_RUNTIME
+            # (the first run's length), then the SYNC0 barrier
+            self.next_sync = S.CPU_STATE_SYNC0
+            self.state = S.CPU_STATE_PAUSE
+        else:
+            self.next_sync = S.CPU_STATE_SYNC1
+            self.state = S.CPU_STATE_SYNC0
         self.chip.engine.prepare_soon()
 
     @property
@@ -177,7 +211,9 @@ class AppCore:
         """The tick engine ran this core's last tick of the run: pause (FEC
         simulation_handle_pause_resume); a new runtime then puts it in the
         next SYNC state."""
-        self.state = S.CPU_STATE_PAUSE
+        # FEC 7.4.1's binaries end a run in READY (spinnman ExecutableType
+        # USES_SIMULATION_INTERFACE end state); ours in PAUSE
+        self.state = S.CPU_STATE_WAIT if self.binary else S.CPU_STATE_PAUSE
         self.end_tick = None
         k = self.kernel
         try:
@@ -223,7 +259,7 @@ class AppCore:
             self.stop_kernel()
             self.state = S.CPU_STATE_PWRDN
         elif sig == C.Signal.SIG_START:
-            if st == S.CPU_STATE_WAIT and self.kernel is not None:
+            if st == S.CPU_STATE_WAIT and self.kernel is not None and not self.initialised:
                 self._start_kernel()
         elif sig == C.Signal.SIG_SYNC0:
             if st == S.CPU_STATE_SYNC0:
@@ -269,7 +305,8 @@ class AppCore:
         cmd = req.cmd_rc
         if cmd == CMD_RUNTIME:
             self.pending_run_ticks = None if req.arg2 else req.arg1
-            if self.state == S.CPU_STATE_PAUSE:
+            if self.state == S.CPU_STATE_PAUSE or (self.binary and self.initialised
+                                                    and self.state == S.CPU_STATE_WAIT):
                 self.state = self.next_sync
                 self.next_sync = (S.CPU_STATE_SYNC0 if self.next_sync == S.CPU_STATE_SYNC1
                                   else S.CPU_STATE_SYNC1)

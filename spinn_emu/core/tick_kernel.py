@@ -123,7 +123,12 @@ class TickKernel:
 
     def load_system_region(self, rid=0):
         from spinn_emu.protocol.regions import PACING_FAST, parse_system_region
-        cfg = self.parse_region(rid, lambda raw: parse_system_region(raw, self.name))
+        from spinn_emu.protocol.regions.system import parse_fec_system_region
+        binary = getattr(self.core, "binary", None)
+        if binary:      # a real FEC binary's header (docs/spynnaker.md)
+            cfg = self.parse_region(rid, lambda raw: parse_fec_system_region(raw, binary))
+        else:
+            cfg = self.parse_region(rid, lambda raw: parse_system_region(raw, self.name))
         self.timer_period_us = cfg.timer_period_us
         self.time_scale_factor = cfg.time_scale_factor
         self.run_ticks = cfg.run_ticks or None

@@ -584,3 +584,42 @@ def encode_key32_timestamp_packets(keys, timestamp):
     k = np.asarray(keys)
     return [encode_key32_timestamp(k[i:i + LPG_MAX_KEYS], timestamp)
             for i in range(0, k.shape[0], LPG_MAX_KEYS)]
+
+
+# --- a buffer of EIEIO messages (FEC's buffered sending region) ------------------------
+#: bytes of each command, header included (FEC reverse_iptag_multicast_source.c
+#: ``calculate_eieio_packet_command_size``; HOST_SEND_SEQUENCED_DATA without its packet)
+_STREAM_COMMAND_BYTES = {
+    EieioCommandId.DATABASE: 2, EieioCommandId.EVENT_PADDING: 2,
+    EieioCommandId.EVENT_STOP: 2, EieioCommandId.STOP_SENDING_REQUESTS: 2,
+    EieioCommandId.START_SENDING_REQUESTS: 2, EieioCommandId.SPINNAKER_REQUEST_BUFFERS: 12,
+    EieioCommandId.HOST_SEND_SEQUENCED_DATA: 4, EieioCommandId.SPINNAKER_REQUEST_READ_DATA: 16,
+    EieioCommandId.HOST_DATA_READ: 8,
+}
+
+
+def split_eieio_stream(raw):
+    """The data packets of a buffer of back-to-back EIEIO messages, as FEC's reverse-IP-tag
+    source reads its SEND_BUFFER region: up to an EVENT_STOP command, the end of the
+    bytes, or anything it cannot size (stale memory). Padding and other commands are
+    skipped. -> list of :class:`EieioData`."""
+    raw = bytes(raw)
+    out = []
+    pos = 0
+    while pos + EIEIO_HDR <= len(raw):
+        if is_command(raw[pos:pos + EIEIO_HDR]):
+            cmd = int.from_bytes(raw[pos:pos + 2], "little") & 0x3FFF
+            if cmd == EieioCommandId.EVENT_STOP or cmd not in _STREAM_COMMAND_BYTES:
+                break
+            pos += _STREAM_COMMAND_BYTES[cmd]
+            continue
+        h = EieioDataHeader.parse(raw[pos:pos + EIEIO_HDR])
+        if h.count == 0:
+            break
+        n = (data_header_size(h.type, h.apply_prefix, h.apply_payload_prefix)
+             + h.count * key_bytes(h.type) * (1 + has_payload(h.type)))
+        if pos + n > len(raw):
+            break
+        out.append(_decode_data(raw[pos:pos + n]))
+        pos += n
+    return out

@@ -6,15 +6,27 @@ IP tag's UDP port, which SC&MP wraps for us. Each event becomes one MC packet
 (key rules: :func:`spinn_emu.protocol.eieio.injector_mc_packets`) sent at the
 core's next tick. Timestamped KEY_PAYLOAD packets are held until their tick
 and dropped if already late. EIEIO commands are ignored.
+
+As FEC 7.4.1's ``reverse_iptag_multicast_source`` binary (sPyNNaker's SpikeSourceArray
+and SpikeInjector; docs/spynnaker.md) it also plays the buffered sending region: a
+non-zero ``buffer_region_size`` in the 13-word configuration means the host wrote
+timestamped EIEIO messages into SEND_BUFFER (region 3), each sent at its tick.
 """
 from spinn_emu.core.tick_kernel import TickKernel
-from spinn_emu.protocol.eieio import EieioData, decode_eieio, injector_mc_packets
+from spinn_emu.protocol.eieio import (EieioData, decode_eieio, injector_mc_packets,
+                                      split_eieio_stream)
 from spinn_emu.protocol.errors import ProtocolError
 from spinn_emu.protocol.live_io import (INJECTOR_CONFIG_REGION, INJECTOR_PROVENANCE_REGION,
                                         INJECTOR_SYSTEM_REGION, parse_injector_config)
 
 INJECTION_PORT = 1          # FEC INPUT_BUFFERING_SDP_PORT
 MAX_PENDING = 65536
+#: FEC 7.4.1 struct config: word 7 buffer_region_size (0: live input only)
+FEC_CONFIG_WORDS = 13
+FEC_BUFFER_REGION_SIZE_WORD = 7
+SEND_BUFFER_REGION = 3
+#: FEC simulation provenance words before the source's own (provenance_data.h)
+FEC_SIM_PROVENANCE_WORDS = 6
 
 
 class SpikeInjector(TickKernel):
@@ -27,9 +39,39 @@ class SpikeInjector(TickKernel):
         self.pending = []                 # [(due tick or None, key, payload or None)]
         self.received = self.sent = self.late = self.bad = self.overflow = 0
         self.now = None
+        self.fec = bool(getattr(self.core, "binary", None))
+        self.send_buffer_loaded = not self.fec
         self.core.log(f"injector: prefix 0x{self.cfg.prefix:08x} "
                       f"({'upper' if self.cfg.prefix_type else 'lower'}), "
                       f"check_keys {self.cfg.check_keys}\n")
+
+    def _load_send_buffer(self):
+        """The host's buffered messages (SpikeSourceArray). FEC's buffer manager writes
+        them after the cores reached SYNC0 (``load_initial_buffers``), so they are
+        read at the first tick."""
+        self.send_buffer_loaded = True
+        import numpy as np
+        raw = self.region_bytes(INJECTOR_CONFIG_REGION)
+        words = np.frombuffer(raw[:4 * FEC_CONFIG_WORDS].ljust(4 * FEC_CONFIG_WORDS, b"\0"),
+                              "<u4")
+        size = int(words[FEC_BUFFER_REGION_SIZE_WORD])
+        if size == 0:
+            return
+        desc = self.region_table()[SEND_BUFFER_REGION]
+        if not desc.used:
+            raise self._error(f"buffer_region_size {size} but region {SEND_BUFFER_REGION} "
+                              "has no pointer")
+        mem = self.core.chip.mem
+        chunk, data, n = 65536, [], 0
+        while n < size:                   # the region is mostly empty: stop at the end mark
+            part = mem.read(desc.pointer + n, min(chunk, size - n))
+            data.append(part)
+            n += len(part)
+            if b"\x03\x40" in part or not any(part):      # EVENT_STOP, or blank memory
+                break
+        for pkt in split_eieio_stream(b"".join(data)):
+            self._accept(pkt)
+        self.core.log(f"reverse_iptag_multicast_source: {len(self.pending)} buffered events\n")
 
     def on_sdp(self, msg):
         if msg.dest_port != INJECTION_PORT:
@@ -39,7 +81,11 @@ class SpikeInjector(TickKernel):
         except ProtocolError:
             self.bad += 1
             return
-        if not isinstance(pkt, EieioData) or not self.cfg.has_key:
+        if isinstance(pkt, EieioData):
+            self._accept(pkt)
+
+    def _accept(self, pkt):
+        if not self.cfg.has_key:
             return
         c = self.cfg
         due = pkt.payload_prefix if pkt.timestamp and pkt.payload_prefix is not None else None
@@ -56,6 +102,8 @@ class SpikeInjector(TickKernel):
 
     def tick(self, t, out):
         self.now = t
+        if not self.send_buffer_loaded:
+            self._load_send_buffer()
         if not self.pending:
             return
         keep, keys, pls, pkeys = [], [], [], []
@@ -80,5 +128,8 @@ class SpikeInjector(TickKernel):
         pass
 
     def pause(self, t):
-        self.write_provenance(INJECTOR_PROVENANCE_REGION,
-                              [self.received, self.sent, self.late, self.bad, self.overflow])
+        ours = [self.received, self.sent, self.late, self.bad, self.overflow]
+        if self.fec:     # FEC: simulation provenance, then received, sent, incorrect keys,
+            ours = ([0] * FEC_SIM_PROVENANCE_WORDS   # incorrect packets, late packets
+                    + [self.received, self.sent, 0, self.bad, self.late])
+        self.write_provenance(INJECTOR_PROVENANCE_REGION, ours)

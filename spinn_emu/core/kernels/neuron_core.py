@@ -1,6 +1,7 @@
-"""IF_curr_exp ("lif") and IZK_curr_exp ("izk") cores: sPyNNaker 7.4.1's combined
-neuron+synapse application (``c_main.c``, ``neuron.c``, ``synapses.c``,
-``spike_processing.c``, ``population_table_binary_search_impl.c``, ``neuron_recording.h``).
+"""IF_curr_exp ("lif"), IF_cond_exp ("lif_cond") and IZK_curr_exp ("izk") cores:
+sPyNNaker 7.4.1's combined neuron+synapse application (``c_main.c``, ``neuron.c``,
+``synapses.c``, ``spike_processing.c``, ``population_table_binary_search_impl.c``,
+``neuron_recording.h``).
 
 Configuration comes from the core's SDRAM regions (vcpu user0 -> data-spec pointer table,
 region ids :class:`~spinn_emu.protocol.regions.PopulationRegion`, layouts in
@@ -10,8 +11,9 @@ synaptic rows become numpy arrays, so spike processing never reads SDRAM.
 Per tick T (chip-and-kernels §3.4):
 
 * :meth:`tick` -- record the packets of the last tick (sPyNNaker's per-timestep channel),
-  transfer ring-buffer slot ``T mod D`` into the synapses and run ``lif_tick``/``izk_tick``
-  (the bit-exact kernels of :mod:`.lif` / :mod:`.izk`), send one MC packet per spike with
+  transfer ring-buffer slot ``T mod D`` into the synapses and run ``lif_tick``/
+  ``lif_cond_tick``/``izk_tick`` (the bit-exact kernels of :mod:`.lif` /
+  :mod:`.lif_cond` / :mod:`.izk`), send one MC packet per spike with
   key ``neuron_key | (T & colour_mask)`` (§3.8) and stage the recordings;
 * :meth:`receive` -- every packet goes into the input spike buffer (a payload packet adds
   its key ``payload`` times); each spike is looked up in the master population table
@@ -43,6 +45,7 @@ from spinn_emu.protocol.errors import ProtocolError
 
 from . import izk as _izk
 from . import lif as _lif
+from . import lif_cond as _lif_cond
 from .recording import (RecordingChannels, RecordingKernel, channel_append,  # noqa: F401
                         channel_append_pair)
 
@@ -298,8 +301,9 @@ def _neuron_record(t, rec, spiked, var_meta, var_idx, var_buf, bf_meta, bf_idx, 
 
 MODEL_LIF = 0
 MODEL_IZK = 1
+MODEL_LIF_COND = 2
 # per-core scalars (int64 array ``sc``)
-SC_MODEL = 0            # MODEL_LIF / MODEL_IZK
+SC_MODEL = 0            # MODEL_LIF / MODEL_IZK / MODEL_LIF_COND
 SC_N_STEPS = 1          # n_steps_per_timestep
 SC_DELAY_MASK = 2       # ring-buffer slots - 1
 SC_TIB = 3              # synapse_type_index_bits
@@ -332,6 +336,9 @@ def neuron_core_tick(t, sc, params, syn, state, ring, rb_shifts, keys, rec, spik
     if sc[SC_MODEL] == MODEL_LIF:
         n_spikes = _lif.lif_tick(params, syn, state, syns, rb_shifts, sc[SC_N_STEPS], rec,
                                  spiked)
+    elif sc[SC_MODEL] == MODEL_LIF_COND:
+        n_spikes = _lif_cond.lif_cond_tick(params, syn, state, syns, rb_shifts,
+                                           sc[SC_N_STEPS], rec, spiked)
     else:
         n_spikes = _izk.izk_tick(params, syn, state, syns, rb_shifts, sc[SC_N_STEPS], rec,
                                  spiked)
@@ -438,6 +445,31 @@ class RegionReader:
             raise KernelError(f"{self.label(rid)} has no pointer in the region table")
         return d.pointer
 
+    def read_reserved(self, rid, n_bytes) -> bytes:
+        """A region the host reserved and an expander wrote (its table entry says 0
+        words, as sPyNNaker 7.4.1 leaves NEURON_PARAMS and NEURON_RECORDING)."""
+        d = self.table[int(rid)]
+        if d.pointer == 0:
+            raise KernelError(f"{self.label(rid)} has no pointer in the region table")
+        try:
+            return self.mem.read(d.pointer, n_bytes)
+        except MemoryFault as e:
+            raise KernelError(f"{self.label(rid)}: {e}") from None
+
+    def read_or_reserved(self, rid, n_bytes):
+        """The region as written (n_words > 0), else ``n_bytes`` (an int or a function
+        of this reader) from its pointer."""
+        if self.present(rid):
+            return self.read(rid)
+        return self.read_reserved(rid, n_bytes if isinstance(n_bytes, int) else n_bytes(self))
+
+    def parse_or_reserved(self, rid, n_bytes, fn, *args, **kw):
+        data = self.read_or_reserved(rid, n_bytes)
+        try:
+            return fn(data, *args, **kw)
+        except ProtocolError as e:
+            raise KernelError(f"{self.label(rid)}: {e}") from None
+
     def read(self, rid, required=True):
         d = self.table[int(rid)]
         if d.pointer == 0 or d.n_words == 0:
@@ -465,6 +497,14 @@ class RegionReader:
             raise KernelError(f"{self.label(rid)}: {e}") from None
 
 
+def neuron_recording_bytes(rd, rid, n: int) -> int:
+    """Size of a NEURON_RECORDING region from its first two words (n_vars, n_bitfield)."""
+    head = np.frombuffer(rd.read_reserved(rid, 8), "<u4")
+    n_vars, n_bf = (min(int(v), 64) for v in head)
+    iw = (n + 1) // 2
+    return 4 * (2 + n_vars * (3 + iw) + n_bf * (2 + iw))
+
+
 def circular_buffer_capacity(size: int) -> int:
     """Usable entries of spinn_common ``circular_buffer_initialize(size)``."""
     real = 1 if size <= 1 else 1 << (int(size) - 1).bit_length()
@@ -479,12 +519,15 @@ _REGION_NAMES = {int(r): r.name.lower().replace("_", " ") for r in R}
 
 
 class NeuronCore(RecordingKernel):
-    """Common part of the IF_curr_exp / IZK_curr_exp cores (see the module docstring)."""
+    """Common part of the IF_curr_exp / IF_cond_exp / IZK_curr_exp cores (see the module
+    docstring)."""
 
     name = "?"
     model = "?"
     recordables = L.LIF_RECORDABLES
     rec_rows = ()
+    #: NEURON_PARAMS words per neuron (docs/regions.md)
+    neuron_param_words = L.NEURON_WORDS_PER_NEURON
     max_neurons = L.MAX_NEURONS_PER_CORE
     provenance_region = R.PROVENANCE_DATA
     provenance_fields = L.NEURON_PROVENANCE_FIELDS
@@ -507,7 +550,15 @@ class NeuronCore(RecordingKernel):
 
         cp = rd.parse(R.CORE_PARAMS, L.parse_core_params, self.max_neurons)
         n = cp.n_neurons
-        words = rd.parse(R.NEURON_PARAMS, L.parse_neuron_params, n)
+        # sPyNNaker's binaries find NEURON_PARAMS / NEURON_RECORDING as the neuron
+        # expander wrote them, in regions reserved without a size (docs/spynnaker.md)
+        self.fec = bool(getattr(core, "binary", None))
+        if self.fec:
+            words = rd.parse_or_reserved(R.NEURON_PARAMS, 4 * (1 + n * self.neuron_param_words),
+                                         L.parse_neuron_params, n, self.neuron_param_words)
+        else:
+            words = rd.parse(R.NEURON_PARAMS, L.parse_neuron_params, n,
+                             self.neuron_param_words)
         try:
             self.neurons = self._model_initialise(words, n)
         except ValueError as e:
@@ -518,7 +569,7 @@ class NeuronCore(RecordingKernel):
             raise KernelError(f"{rd.label(R.CURRENT_SOURCE_PARAMS)}: {n_cs} current sources "
                               "(current sources are not supported)")
         for rid in (R.CONNECTOR_BUILDER, R.NEURON_BUILDER):
-            if rd.present(rid):
+            if rd.present(rid) and not self.fec:        # sPyNNaker ran its expanders
                 raise KernelError(f"{rd.label(rid)} has data: on-chip generation (the "
                                   "synapse/neuron expander) is not emulated; write the "
                                   "matrix and parameters from the host")
@@ -705,8 +756,13 @@ class NeuronCore(RecordingKernel):
         self.n_rows = n_rows_total
 
     def _setup_recording(self, rd, n):
-        mvars, bvars = rd.parse(R.NEURON_RECORDING, L.parse_neuron_recording, n,
-                                len(self.rec_rows))
+        if self.fec:
+            mvars, bvars = rd.parse_or_reserved(
+                R.NEURON_RECORDING, lambda r: neuron_recording_bytes(r, R.NEURON_RECORDING, n),
+                L.parse_neuron_recording, n, len(self.rec_rows))
+        else:
+            mvars, bvars = rd.parse(R.NEURON_RECORDING, L.parse_neuron_recording, n,
+                                    len(self.rec_rows))
         nv = len(mvars)
         # the per-variable words live in one array (one numba argument), the names are views
         self.var_meta = np.zeros((5, nv), dtype=np.int64)
@@ -790,3 +846,16 @@ class IzkNeuronCore(NeuronCore):
 
     def _model_initialise(self, words, n):
         return _izk.izk_initialise(words, n)
+
+
+class LifCondNeuronCore(NeuronCore):
+    """IF_cond_exp core, kernel name ``lif_cond``: records v and, as gsyn_exc / gsyn_inh,
+    the conductances G = g >> 10 (µS), as sPyNNaker does (tests/golden/README.md §7)."""
+    name = "lif_cond"
+    recordables = L.LIF_COND_RECORDABLES
+    rec_rows = (_lif_cond.REC_V, _lif_cond.REC_EXC, _lif_cond.REC_INH)
+    model_id = MODEL_LIF_COND
+    neuron_param_words = L.LIF_COND_WORDS_PER_NEURON
+
+    def _model_initialise(self, words, n):
+        return _lif_cond.lif_cond_initialise(words, n)

@@ -52,6 +52,32 @@ class SystemConfig:
         return self.timer_period_us / self.time_scale_factor
 
 
+#: FEC's own header, as the 7.4.1 host writes it for its binaries (3 words)
+FecSystemStruct = Struct(
+    "application_magic_number" / Int32ul,   # md5(binary name without .aplx)[:8]
+    "timer_period_us" / Int32ul,            # hardware time step (dt x time_scale_factor)
+    "control_sdp_port" / Int32ul,           # RUNNING_COMMAND_SDP_PORT
+)
+FEC_SYSTEM_REGION_SIZE = FecSystemStruct.sizeof()   #: 12 bytes
+
+
+def parse_fec_system_region(raw, binary: str) -> SystemConfig:
+    """The SYSTEM region FEC 7.4.1 writes for a real binary (``binary``: its application
+    name). A real board runs in real time; the run length comes by SDP CMD_RUNTIME."""
+    raw = bytes(raw)
+    if len(raw) < FEC_SYSTEM_REGION_SIZE:
+        raise ProtocolError(f"system region: {len(raw)} bytes, {FEC_SYSTEM_REGION_SIZE} needed "
+                            "(FEC's simulation header)")
+    s = FecSystemStruct.parse(raw[:FEC_SYSTEM_REGION_SIZE])
+    if s.application_magic_number != application_magic(binary):
+        raise ProtocolError(f"system region application magic 0x{s.application_magic_number:08x}"
+                            f" is not {binary!r}'s 0x{application_magic(binary):08x}")
+    if s.timer_period_us == 0:
+        raise ProtocolError("system region: timer period 0")
+    return SystemConfig(s.application_magic_number, s.timer_period_us, s.control_sdp_port,
+                        1, 0, PACING_REAL_TIME)
+
+
 def build_system_region(kernel: str, timer_period_us: int = 1000, time_scale_factor: int = 1,
                         run_ticks: int = 0, pacing: int = PACING_REAL_TIME) -> bytes:
     """The SYSTEM region for ``kernel`` ("lif", "izk", "poisson").
