@@ -41,7 +41,7 @@ test: $(STAMP) $(SPY_STAMP)
 	$(PY) -m spinn_emu golden-check
 	$(PY) -m pytest -q -rs tests/spinn_emu tests/host_tools tests/lsm_app tests/board tests/interop
 	SPINN_EMU_TEST_WORKERS=4 $(PY) -m pytest -q -rs tests/board tests/interop
-	SPINN_EMU_SPYNNAKER_PYTHON=$(SPY_VENV)/bin/python $(PY) -m pytest -q -rs tests/spynnaker
+	SPINN_EMU_SPYNNAKER_PYTHON=$(CURDIR)/$(SPY_VENV)/bin/python $(PY) -m pytest -q -rs tests/spynnaker
 
 # The reference simulators live in a venv of their own, so make test never installs them.
 BENCH_VENV  := .venv-bench

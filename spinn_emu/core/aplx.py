@@ -27,6 +27,7 @@ KERNELS = {
     "array": "spinn_emu.core.kernels.spike_array:SpikeSourceArrayCore",
     "neuron_expander": "spinn_emu.core.kernels.neuron_expander:NeuronExpander",
     "synapse_expander": "spinn_emu.core.kernels.synapse_expander_core:SynapseExpander",
+    "delay_extension": "spinn_emu.core.kernels.delay_extension:DelayExtension",
 }
 
 #: sPyNNaker / FEC 1!7.4.1 binaries (application name, as in the APLX's build name)
@@ -37,6 +38,9 @@ EMULATED_BINARIES = {
     "IF_cond_exp": "lif_cond",
     "neuron_expander": "neuron_expander",
     "reverse_iptag_multicast_source": "injector",
+    "delay_extension": "delay_extension",
+    "live_packet_gather": "gatherer",
+    "spike_source_poisson": "poisson",
     "synapse_expander": "synapse_expander",
 }
 

@@ -13,7 +13,8 @@ from spinn_emu.core.aplx import (APLX_SEARCH_BYTES, IMAGE_SIZE, ImageError, iden
                                  kernel_class)
 from spinn_emu.memory import MemoryFault
 from spinn_emu.protocol.simulation import (CMD_CLEAR_IOBUF, CMD_PAUSE, CMD_PROVENANCE_EXIT,
-                                           CMD_RUNTIME, CMD_STOP, SIMULATION_CONTROL_PORT)
+                                           CMD_RUNTIME, CMD_STOP, SIMULATION_CONTROL_PORT,
+                                           runtime_ticks)
 from spinn_emu.protocol.structs import (IOBUF_OFF_USED, VCPU_OFF_APP_NAME, VCPU_OFF_IOBUF,
                                         VCPU_OFF_RT_CODE, VCPU_OFF_SW_VER, IobufHeader)
 
@@ -198,6 +199,9 @@ class AppCore:
     def _begin_run(self):
         """SYNC0/SYNC1 released the core: it runs from the engine's next tick."""
         self.state = S.CPU_STATE_RUN
+        started = getattr(self.kernel, "run_started", None)
+        if started is not None:
+            started()
         if self.lockstep:
             if self.time_base is None:          # the app's time starts at 0 (FEC simulation.c)
                 self.time_base = self.chip.engine.next_tick
@@ -304,7 +308,7 @@ class AppCore:
             return
         cmd = req.cmd_rc
         if cmd == CMD_RUNTIME:
-            self.pending_run_ticks = None if req.arg2 else req.arg1
+            self.pending_run_ticks = runtime_ticks(req.arg1, req.arg2, req.arg3)
             if self.state == S.CPU_STATE_PAUSE or (self.binary and self.initialised
                                                     and self.state == S.CPU_STATE_WAIT):
                 self.state = self.next_sync

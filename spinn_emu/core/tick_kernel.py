@@ -143,12 +143,23 @@ class TickKernel:
         if desc.used:
             self.check_output(desc.pointer, desc.size, what or f"output region {rid}")
 
+    def region_gap_words(self, rid):
+        """Words from region ``rid`` to the next region above it (None if it is the last):
+        the extent of a region the host reserved without writing (sPyNNaker's table
+        then says 0 words)."""
+        table = self.region_table()
+        start = table[rid].pointer
+        above = [d.pointer for d in table if d.used and d.pointer > start]
+        return (min(above) - start) // 4 if above else None
+
     def write_provenance(self, rid, words):
-        """Write provenance words into region ``rid`` (as far as it is long)."""
+        """Write provenance words into region ``rid`` (as far as it is long: its n_words,
+        or for a region reserved without a size, as far as the next region)."""
         desc = self.region_table()[rid]
         if not desc.used:
             return
-        n = min(len(words), desc.n_words) if desc.n_words else len(words)
+        limit = desc.n_words or self.region_gap_words(rid)
+        n = min(len(words), limit) if limit else len(words)
         self.core.chip.mem.write(desc.pointer, np.asarray(words[:n], "<u4").tobytes())
 
     def initialise(self):

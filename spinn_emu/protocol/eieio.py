@@ -598,23 +598,28 @@ _STREAM_COMMAND_BYTES = {
 }
 
 
-def split_eieio_stream(raw):
+def split_eieio_stream(raw, ended=None):
     """The data packets of a buffer of back-to-back EIEIO messages, as FEC's reverse-IP-tag
     source reads its SEND_BUFFER region: up to an EVENT_STOP command, the end of the
     bytes, or anything it cannot size (stale memory). Padding and other commands are
-    skipped. -> list of :class:`EieioData`."""
+    skipped. -> list of :class:`EieioData`. ``ended`` (a list), if given, gets True
+    appended if the stream ended inside ``raw`` (a stop or an unsizable message), False
+    if it ran off the end of the bytes (more may follow)."""
     raw = bytes(raw)
     out = []
     pos = 0
+    stop = False
     while pos + EIEIO_HDR <= len(raw):
         if is_command(raw[pos:pos + EIEIO_HDR]):
             cmd = int.from_bytes(raw[pos:pos + 2], "little") & 0x3FFF
             if cmd == EieioCommandId.EVENT_STOP or cmd not in _STREAM_COMMAND_BYTES:
+                stop = True
                 break
             pos += _STREAM_COMMAND_BYTES[cmd]
             continue
         h = EieioDataHeader.parse(raw[pos:pos + EIEIO_HDR])
         if h.count == 0:
+            stop = True
             break
         n = (data_header_size(h.type, h.apply_prefix, h.apply_payload_prefix)
              + h.count * key_bytes(h.type) * (1 + has_payload(h.type)))
@@ -622,4 +627,6 @@ def split_eieio_stream(raw):
             break
         out.append(_decode_data(raw[pos:pos + n]))
         pos += n
+    if ended is not None:
+        ended.append(stop)
     return out

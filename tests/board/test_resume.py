@@ -35,7 +35,8 @@ def test_pause_new_runtime_and_resume(booted_board):
         first = spikes()
         assert first and max(t for t, _ in first) < 100
         for s in m.slices:             # new runtime to every core, on its SDP port 3
-            req = encode_request(ScpRequest(CMD_RUNTIME, 1, 150, 0, 100, b"\0\0\0\0"))
+            # FEC: run until 250, starting at 100
+            req = encode_request(ScpRequest(CMD_RUNTIME, 1, 250, 0, 100, b"\0\0\0\0"))
             (x, y), p = m.where(s)
             conn.send_sdp(SdpMessage(0x07, 0, (SIMULATION_CONTROL_PORT << 5) | p, 0xFF,
                                      x, y, 0, 0, req))

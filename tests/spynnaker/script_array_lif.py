@@ -19,5 +19,7 @@ block = pop.get_data()
 seg = block.segments[0]
 spikes = [[float(t) for t in st.magnitude] for st in seg.spiketrains]
 v = numpy.asarray(seg.filter(name="v")[0].magnitude)
+# the ring-buffer shifts the host chose, for the test's independent kernel run
+shifts = [int(x) for x in pop._vertex.get_ring_buffer_shifts()]
 sim.end()
-print("RESULT " + json.dumps({"spikes": spikes, "v": v.tolist()}))
+print("RESULT " + json.dumps({"shifts": shifts, "spikes": spikes, "v": v.tolist()}))

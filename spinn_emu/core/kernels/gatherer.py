@@ -19,6 +19,8 @@ from spinn_emu.protocol.live_io import (GATHERER_CONFIG_REGION, GATHERER_PROVENA
 from spinn_emu.protocol.sdp import SdpMessage
 
 LPG_SDP_PORT = 3
+#: FEC 7.4.1 config: word 13 translated_key_right_shift, 14 n_translation_entries
+FEC_TRANSLATION_WORD = 14
 
 
 @njit(cache=True)
@@ -50,6 +52,8 @@ def _pack_default(keys, key_mask, key_shift, timestamp, max_keys, out, ends):
 
 class LivePacketGatherer(TickKernel):
     name = "gatherer"
+    fec = False              # an FEC live_packet_gather binary (docs/spynnaker.md)
+    translation = None       # its key translation table: (entries, right shift)
 
     def initialise(self):
         self.load_system_region(GATHERER_SYSTEM_REGION)
@@ -60,11 +64,47 @@ class LivePacketGatherer(TickKernel):
         c = self.cfg
         self.default = (c.packet_type == EieioType.KEY_32_BIT and c.payload_timestamp
                         and c.payload_apply_prefix and not c.apply_prefix)
+        self.fec = bool(getattr(self.core, "binary", None))
+        self.translation = None
+        if self.fec:
+            self._load_translation()
         _pack_default(np.zeros(1, np.uint32), 0xFFFFFFFF, 0, 0, LPG_MAX_KEYS,  # load it now
                       np.zeros(10, np.uint8), np.zeros(1, np.int64))
         self.core.log(f"gatherer: EIEIO type {c.packet_type}, tag {c.sdp_tag}\n")
 
+    def _load_translation(self):
+        """FEC 7.4.1's key translation table (sPyNNaker's live output gives atom ids):
+        config words 13 translated_key_right_shift, 14 n_entries, then {key, mask,
+        lo_atom} per entry (live_packet_gather.c ``translated_key``)."""
+        raw = self.region_bytes(GATHERER_CONFIG_REGION)
+        w = np.frombuffer(raw[:len(raw) // 4 * 4], "<u4").astype(np.int64)
+        if w.size < FEC_TRANSLATION_WORD + 1:
+            return
+        n = int(w[FEC_TRANSLATION_WORD])
+        table = w[FEC_TRANSLATION_WORD + 1:FEC_TRANSLATION_WORD + 1 + 3 * n]
+        if n == 0:
+            return
+        if table.size != 3 * n:
+            raise self._error(f"gatherer config: {n} key translations, "
+                              f"{table.size // 3} present")
+        self.translation = (table.reshape(n, 3), int(w[FEC_TRANSLATION_WORD - 1]))
+
+    def _translate(self, keys):
+        """``translated_key``: an entry's atom id, or the key masked by
+        received_key_mask."""
+        table, shift = self.translation
+        keys = keys.astype(np.int64)
+        out = keys & (self.cfg.received_key_mask or 0xFFFFFFFF)
+        done = np.zeros(keys.shape, bool)
+        for key, mask, lo_atom in table.tolist():
+            hit = ~done & ((keys & mask) == key)
+            out[hit] = ((keys[hit] & ~mask & 0xFFFFFFFF) >> shift) + lo_atom
+            done |= hit
+        return (out & 0xFFFFFFFF).astype(np.uint32)
+
     def receive(self, t, keys, payloads, has_payload):
+        if self.translation is not None:
+            keys = self._translate(np.asarray(keys, dtype=np.uint32))
         self.keys.append(keys)
         if not self.default:                    # the default packets carry no payloads
             self.pls.append(np.where(has_payload != 0, payloads, 0).astype(np.uint32))
@@ -79,7 +119,7 @@ class LivePacketGatherer(TickKernel):
         pls = np.concatenate(self.pls)
         self.keys, self.pls = [], []
         c = self.cfg
-        if c.received_key_mask:
+        if c.received_key_mask and self.translation is None:
             keys = keys & np.uint32(c.received_key_mask)
         keys = keys >> np.uint32(c.key_right_shift)
         self.n_events += len(keys)
@@ -105,6 +145,8 @@ class LivePacketGatherer(TickKernel):
         out = np.empty(6 * n_pk + 4 * n, np.uint8)
         ends = np.empty(n_pk, np.int64)
         mask = c.received_key_mask or 0xFFFFFFFF
+        if self.translation is not None:
+            mask = 0xFFFFFFFF                   # translated (or masked) on reception
         _pack_default(keys, mask, c.key_right_shift, t & 0xFFFFFFFF, LPG_MAX_KEYS, out, ends)
         if c.packets_per_tick and n_pk > c.packets_per_tick:
             self.dropped += n_pk - c.packets_per_tick
@@ -146,5 +188,9 @@ class LivePacketGatherer(TickKernel):
         return out
 
     def pause(self, t):
+        if self.fec:     # FEC: simulation provenance, then lpg_provenance_data_t
+            self.write_provenance(GATHERER_PROVENANCE_REGION,
+                                  [0] * 6 + [self.dropped, 0, self.n_events, self.n_packets])
+            return
         self.write_provenance(GATHERER_PROVENANCE_REGION,
                               [self.n_events, self.n_packets, self.dropped])

@@ -47,10 +47,12 @@ class SpikeInjector(TickKernel):
 
     def _load_send_buffer(self):
         """The host's buffered messages (SpikeSourceArray). FEC's buffer manager writes
-        them after the cores reached SYNC0 (``load_initial_buffers``), so they are
-        read at the first tick."""
-        self.send_buffer_loaded = True
+        them after the cores reached their sync state (``load_initial_buffers``, before
+        every run, from the region's start), so they are read at the first tick of each
+        run; messages for ticks already run (a buffer not rewritten) are skipped."""
         import numpy as np
+        self.send_buffer_loaded = True
+        start = self.now
         raw = self.region_bytes(INJECTOR_CONFIG_REGION)
         words = np.frombuffer(raw[:4 * FEC_CONFIG_WORDS].ljust(4 * FEC_CONFIG_WORDS, b"\0"),
                               "<u4")
@@ -62,16 +64,20 @@ class SpikeInjector(TickKernel):
             raise self._error(f"buffer_region_size {size} but region {SEND_BUFFER_REGION} "
                               "has no pointer")
         mem = self.core.chip.mem
-        chunk, data, n = 65536, [], 0
-        while n < size:                   # the region is mostly empty: stop at the end mark
-            part = mem.read(desc.pointer + n, min(chunk, size - n))
-            data.append(part)
-            n += len(part)
-            if b"\x03\x40" in part or not any(part):      # EVENT_STOP, or blank memory
+        n = 65536                         # the region is sized for the longest run: read
+        while True:                       # more only while the messages run on
+            ended = []
+            pkts = split_eieio_stream(mem.read(desc.pointer, min(n, size)), ended)
+            if ended[0] or n >= size:
                 break
-        for pkt in split_eieio_stream(b"".join(data)):
+            n *= 4
+        n_before = len(self.pending)
+        for pkt in pkts:
+            if pkt.timestamp and pkt.payload_prefix is not None and pkt.payload_prefix < start:
+                continue
             self._accept(pkt)
-        self.core.log(f"reverse_iptag_multicast_source: {len(self.pending)} buffered events\n")
+        self.core.log(f"reverse_iptag_multicast_source: {len(self.pending) - n_before} "
+                      f"buffered events from tick {start}\n")
 
     def on_sdp(self, msg):
         if msg.dest_port != INJECTION_PORT:
@@ -99,6 +105,10 @@ class SpikeInjector(TickKernel):
                 self.overflow += 1
                 continue
             self.pending.append((due, k, p))
+
+    def run_started(self):
+        if self.fec:
+            self.send_buffer_loaded = False     # read the (rewritten) send buffer again
 
     def tick(self, t, out):
         self.now = t

@@ -676,6 +676,14 @@ class NeuronCore(RecordingKernel):
     def _load_synapses(self, rd, sp, n):
         pt = rd.parse(R.POPULATION_TABLE, L.parse_pop_table, required=False)
         mat_raw = rd.read(R.SYNAPTIC_MATRIX, required=False)
+        if mat_raw is None and self.fec and rd.table[int(R.SYNAPTIC_MATRIX)].pointer:
+            # reserved for the synapse expander: as far as the next region
+            from .synapse_expander_core import region_gap_words
+            try:
+                gap = region_gap_words(rd.table, int(R.SYNAPTIC_MATRIX))
+            except KernelError:
+                gap = 0
+            mat_raw = rd.read_reserved(R.SYNAPTIC_MATRIX, 4 * gap) if gap else None
         mat = (np.frombuffer(mat_raw, dtype="<u4").astype(np.int64) if mat_raw is not None
                else np.zeros(0, dtype=np.int64))
         if pt is None:

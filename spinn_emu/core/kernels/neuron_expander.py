@@ -27,8 +27,13 @@ The structs are written one after another into NEURON_PARAMS, each repeat
 ``bytes_per_repeat`` long with its 32-bit fields in order; NEURON_RECORDING gets the
 layout of ``neuron_recorder.write_neuron_recording_region`` (docs/regions.md).
 
-Only the constant generator is emulated so far: a random parameter distribution is
-refused with a message naming the field (the core goes to RTE and sPyNNaker reports it).
+Values come from sPyNNaker's parameter generators (constant, uniform, normal,
+normal_clipped, normal_clipped_to_boundary, exponential, exponential_clipped; the
+bit-exact ones of :mod:`.synapse_expander`), every random one drawing from the
+*core* RNG (the header's second seed), in the C's order: struct by struct, field by
+field, item by item, neuron by neuron (sPyNNaker ``neuron_expander.c``
+``read_struct_builder_region``). A clipped distribution that needs 1000 draws is the
+C's rt_error: the core goes to RTE.
 """
 from __future__ import annotations
 
@@ -84,8 +89,12 @@ def convert_accum(raw: int, writer: int) -> int:
     raise KernelError(f"neuron builder: unknown writer type {writer}")
 
 
-def expand_structs(cur: _Words, n_structs: int, n_neurons: int) -> np.ndarray:
-    """The NEURON_PARAMS words of ``n_structs`` builder structs."""
+def expand_structs(cur: _Words, n_structs: int, n_neurons: int, core_rng=None) -> np.ndarray:
+    """The NEURON_PARAMS words of ``n_structs`` builder structs (``core_rng``: the
+    uint32[4] KISS64 state random generators draw from, updated in place)."""
+    from .synapse_expander import ST_OK, param_generate
+    if core_rng is None:
+        core_rng = np.array([123456789, 234567891, 345678912, 456789123], np.uint32)
     out = []
     for s in range(n_structs):
         start = cur.i
@@ -114,15 +123,21 @@ def expand_structs(cur: _Words, n_structs: int, n_neurons: int) -> np.ndarray:
                 if n_params is None:
                     raise KernelError(f"neuron builder struct {s} field {f}: unknown "
                                       f"parameter generator {gen}")
-                params = cur.take(n_params)
-                if gen != GEN_CONSTANT:
-                    raise KernelError(f"neuron builder struct {s} field {f}: the "
-                                      f"{GENERATOR_NAMES[gen]} distribution is not emulated "
-                                      "yet (constant parameters only)")
+                params = cur.take(n_params).astype(np.int64)
+                params = np.where(params >= 1 << 31, params - (1 << 32), params)  # s16.15
                 if row + count > n_repeats:
                     raise KernelError(f"neuron builder struct {s} field {f}: items cover "
                                       f"{row + count} of {n_repeats} repeats")
-                block[row:row + count, f] = convert_accum(int(params[0]), writer)
+                if gen == GEN_CONSTANT:
+                    block[row:row + count, f] = convert_accum(int(params[0]), writer)
+                else:
+                    for r in range(row, row + count):
+                        value, status = param_generate(gen, params, core_rng)
+                        if status != ST_OK:
+                            raise KernelError(f"neuron builder struct {s} field {f}: the "
+                                              f"{GENERATOR_NAMES[gen]} distribution gave no "
+                                              "value in range in 1000 draws")
+                        block[r, f] = convert_accum(int(value), writer)
                 row += count
         out.append(block.reshape(-1))
     return np.concatenate(out) if out else np.zeros(0, np.uint32)
@@ -196,7 +211,8 @@ class NeuronExpander(TickKernel):
         for r in (params_rid, rec_rid):
             if r >= len(table) or not table[r].used:
                 raise KernelError(f"neuron builder names region {r}, which has no pointer")
-        params = expand_structs(cur, n_structs, n_neurons)
+        core_rng = np.array(head[6:10], dtype=np.uint32)      # population seed is 2..5
+        params = expand_structs(cur, n_structs, n_neurons, core_rng)
         rec = expand_recording(cur, n_neurons)
         try:
             mem.write(table[params_rid].pointer, params.astype("<u4").tobytes())

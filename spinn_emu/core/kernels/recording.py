@@ -177,6 +177,14 @@ class RecordingChannels:
         self.mem.write(self.addr + 4 + 12 * i,
                        np.array(L.recording_channel_words(ch), dtype="<u4").tobytes())
 
+    def reset(self):
+        """FEC ``recording_reset`` at a resume: the host has read every channel after the
+        run, so the next run's records start again at each buffer's start."""
+        self.meta[:, CH_SIZE] = 0
+        self.meta[:, CH_MISSING] = 0
+        for i in range(len(self.meta)):
+            self._write_header(i)
+
     def record(self, i, words) -> bool:
         """``recording_record`` of a uint32/int32 word array (see :func:`channel_append`)."""
         if not self.enabled(i):
@@ -226,6 +234,14 @@ class RecordingKernel(TickKernel):
 
     def end_tick(self, t):
         self._commit()
+
+    def run_started(self):
+        """A run begins. An FEC binary's host extracts each run's records after it, so
+        the channels start empty (ours keep every run's records until the host reads
+        them, docs/regions.md)."""
+        rec = getattr(self, "recording", None)
+        if rec is not None and getattr(self.core, "binary", None):
+            rec.reset()
 
     def pause(self, t):
         if self._initialised:

@@ -69,3 +69,19 @@ def test_our_own_descriptor_still_selects_a_kernel():
 def test_garbage_is_refused_with_the_magic():
     with pytest.raises(ImageError, match="magic"):
         identify_image(b"\x99" * 64)
+
+
+def test_send_buffer_stream_splits_at_stop_and_reports_where_it_ended():
+    from spinn_emu.protocol.eieio import (EieioData, EieioType, encode_eieio_data,
+                                          split_eieio_stream)
+    pkts = [EieioData(EieioType.KEY_32_BIT, (k,), None, None, False, t, True, 0)
+            for k, t in ((10, 10), (0x4003, 15), (4, 20))]     # a key that looks like STOP
+    raw = b"".join(encode_eieio_data(p) for p in pkts)
+    padding, stop = b"\x02\x40", b"\x03\x40"
+    ended = []
+    got = split_eieio_stream(raw + padding + stop + raw, ended)
+    assert [(p.keys, p.payload_prefix) for p in got] == [((10,), 10), ((0x4003,), 15),
+                                                          ((4,), 20)]
+    assert ended == [True]
+    ended = []
+    assert len(split_eieio_stream(raw[:-3], ended)) == 2 and ended == [False]

@@ -82,7 +82,24 @@ def test_a_truncated_region_is_a_clear_error():
         expand_structs(_Words(np.array(w[:-3], np.uint32)), 4, 4)
 
 
-def test_random_parameters_are_refused_with_the_field():
-    w = [4, REPEAT, 32, 1, WRITER_S1615, 1, REPEAT, 1, s1615(0.0), s1615(1.0)]
-    with pytest.raises(KernelError, match="uniform distribution is not emulated"):
-        expand_structs(_Words(np.array(w, np.uint32)), 1, 3)
+def test_random_parameters_draw_from_the_core_rng_in_neuron_order():
+    """uniform(-70, -60) for V of 3 neurons: the synapse expander's generator, the core
+    RNG, one draw per neuron in order."""
+    from spinn_emu.core.kernels.synapse_expander import param_generate
+    w = [4, REPEAT, 32, 1, WRITER_S1615, 1, REPEAT, 1, s1615(-70.0) & 0xFFFFFFFF,
+         s1615(-60.0) & 0xFFFFFFFF]
+    seed = np.array([1, 2, 3, 4], np.uint32)
+    got = expand_structs(_Words(np.array(w, np.uint32)), 1, 3, seed.copy())
+    ref_seed = seed.copy()
+    p = np.array([s1615(-70.0), s1615(-60.0)], np.int64)
+    want = [int(param_generate(1, p, ref_seed)[0]) & 0xFFFFFFFF for _ in range(3)]
+    assert [int(x) for x in got] == want
+    assert len(set(want)) == 3
+    assert all(s1615(-70.0) <= np.int32(np.uint32(x)) <= s1615(-60.0) for x in want)
+
+
+def test_a_clipped_distribution_that_never_fits_is_an_error():
+    w = [4, REPEAT, 32, 1, WRITER_S1615, 1, REPEAT, 3] + [
+        s1615(v) & 0xFFFFFFFF for v in (0.0, 0.001, 50.0, 60.0)]   # N(0, 0.001) in [50, 60]
+    with pytest.raises(KernelError, match="1000 draws"):
+        expand_structs(_Words(np.array(w, np.uint32)), 1, 2)
