@@ -28,6 +28,8 @@ KERNELS = {
     "neuron_expander": "spinn_emu.core.kernels.neuron_expander:NeuronExpander",
     "synapse_expander": "spinn_emu.core.kernels.synapse_expander_core:SynapseExpander",
     "delay_extension": "spinn_emu.core.kernels.delay_extension:DelayExtension",
+    "extra_monitor": "spinn_emu.core.kernels.extra_monitor:ExtraMonitor",
+    "data_speed_up_gatherer": "spinn_emu.core.kernels.extra_monitor:DataSpeedUpGatherer",
 }
 
 #: sPyNNaker / FEC 1!7.4.1 binaries (application name, as in the APLX's build name)
@@ -38,7 +40,9 @@ EMULATED_BINARIES = {
     "IF_cond_exp": "lif_cond",
     "neuron_expander": "neuron_expander",
     "reverse_iptag_multicast_source": "injector",
+    "data_speed_up_packet_gatherer": "data_speed_up_gatherer",
     "delay_extension": "delay_extension",
+    "extra_monitor_support": "extra_monitor",
     "live_packet_gather": "gatherer",
     "spike_source_poisson": "poisson",
     "synapse_expander": "synapse_expander",

@@ -176,6 +176,9 @@ class AppCore:
         except Exception as e:                              # a bad region must not kill the chip
             self._rte(f"{self.kernel.name}: configuration rejected: {e!r}")
             return
+        if getattr(self.kernel, "system_running", False):
+            self.state = S.CPU_STATE_RUN        # a system binary serving requests
+            return
         if getattr(self.kernel, "completes", False):
             # a system application (an expander) whose c_main returns: FINISHED
             self.state = S.CPU_STATE_EXIT

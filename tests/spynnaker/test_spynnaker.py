@@ -22,11 +22,11 @@ pytestmark = [pytest.mark.interop, pytest.mark.board, pytest.mark.slow]
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
+#: the two lines a user adds (docs/spynnaker.md); sPyNNaker's defaults otherwise, so
+#: the extra monitors and the data speed-up gatherer carry the big reads and writes
 CONFIG = """[Machine]
 machineName = {host}
 version = 3
-enable_advanced_monitor_support = False
-enable_reinjection = False
 """
 
 

@@ -4,7 +4,8 @@ Other chip -> P2P over the links (RC_ROUTE if no route, RC_P2P_TIMEOUT if
 the next chip is dead); PORT_ETH -> out through an IP tag on the Ethernet
 chip; cpu >= num_cpus -> RC_CPU; the monitor's port 0 -> scamp_debug (any
 other monitor port -> RC_PORT); an application core's port 0 -> SARK; its
-ports 1-7 -> the core's kernel.
+ports 1-7 -> the core's kernel. Ours: the monitor's port 7, from a core of the
+board, is the last hop of an emulated fixed-route stream (see _fixed_route_hop).
 """
 from spinn_emu.consts import NUM_CPUS, PORT_ETH, CpuState, ScpRc
 from spinn_emu.core.scamp.dispatch import Ctx, err, scp_dispatch
@@ -18,6 +19,20 @@ def _refuse(chip, msg, rc):
     if msg.dest_port_cpu != PORT_ETH:       # never answer a reply
         seq = int.from_bytes(msg.data[2:4], "little") if len(msg.data) >= 4 else 0
         Ctx(chip, msg, seq).finish(err(rc))
+
+
+#: the monitor port where a board core's fixed-route stream (FEC's data out, emulated as
+#: SDP: spinn_emu/core/kernels/extra_monitor.py) takes its last hop; not open to hosts
+FIXED_ROUTE_PORT = 7
+
+
+def _fixed_route_hop(chip, msg):
+    """Deliver to the cores this chip's fixed route names (router FR register, processor
+    bits 6-23), as a fixed-route packet arriving here would be."""
+    route = chip.rtr.fixed_route
+    for p in range(1, NUM_CPUS):
+        if route & (1 << (6 + p)):
+            chip.cores[p].on_sdp(msg)
 
 
 def proc_route_msg(chip, msg):
@@ -35,7 +50,9 @@ def proc_route_msg(chip, msg):
     if cpu >= NUM_CPUS:
         _refuse(chip, msg, ScpRc.RC_CPU)
     elif cpu == 0:
-        if msg.dest_port != 0:
+        if msg.dest_port == FIXED_ROUTE_PORT and msg.srce_port_cpu != PORT_ETH:
+            _fixed_route_hop(chip, msg)
+        elif msg.dest_port != 0:
             _refuse(chip, msg, ScpRc.RC_PORT)
         else:
             scp_dispatch(chip, msg, 0)
