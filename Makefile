@@ -20,14 +20,15 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e ".[test,plot]" --config-settings editable_mode=compat
 	@touch $(STAMP)
 
-# Unmodified sPyNNaker 1!7.4.1 (tests/spynnaker) pins its own numpy and PyNN: a venv of its own.
+# Unmodified sPyNNaker 1!7.4.1 (tests/spynnaker) pins its own numpy and PyNN: a venv of its own,
+# with NEST for the same scripts' reference rates (pyNN.nest).
 SPY_VENV  := .venv-spynnaker
 SPY_STAMP := $(SPY_VENV)/.installed
 
 $(SPY_STAMP):
 	@test -x $(SPY_VENV)/bin/python || $(PYTHON) -m venv $(SPY_VENV)
 	$(SPY_VENV)/bin/python -m pip install -q --upgrade pip
-	$(SPY_VENV)/bin/python -m pip install -q "sPyNNaker==1!7.4.1"
+	$(SPY_VENV)/bin/python -m pip install -q "sPyNNaker==1!7.4.1" "nest-simulator==3.10.0" "numpy<2.3"
 	@touch $(SPY_STAMP)
 
 demo: $(STAMP)

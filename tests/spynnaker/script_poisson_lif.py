@@ -1,11 +1,14 @@
 """Unmodified sPyNNaker 7.4.1: SpikeSourcePoisson -> IF_curr_exp through
 FixedProbabilityConnector (generated on chip by the synapse expander), spikes recorded.
-Also the simulator-independent script of tests/spynnaker/test_spynnaker.py's NEST check:
-it prints one JSON line with the spike counts."""
+The same script runs on NEST (``PYNN_SIMULATOR=pyNN.nest``) for the rate comparison of
+tests/spynnaker/test_spynnaker.py; it prints one JSON line with the spike counts."""
+import importlib
 import json
+import os
 import sys
 
-import pyNN.spiNNaker as sim
+# pyNN.spiNNaker, or PYNN_SIMULATOR (pyNN.nest) for the same script on NEST
+sim = importlib.import_module(os.environ.get("PYNN_SIMULATOR", "pyNN.spiNNaker"))
 
 N_SRC, N_POST, RATE, P_CONN, W, T_MS = 100, 100, 20.0, 0.1, 0.6, 2000
 

@@ -149,13 +149,34 @@ def test_two_runs_continue_one_simulation(tmp_path):
     assert any(t > 100 for x in want for t in x)     # spikes in the second run too
 
 
+def run_on_nest(script, tmp_path, timeout=600):
+    """The same script on NEST (pyNN.nest in the sPyNNaker venv), no board."""
+    py = spynnaker_python()
+    if subprocess.run([py, "-c", "import nest"], capture_output=True).returncode:
+        pytest.skip("nest-simulator is not in the sPyNNaker venv")
+    env = dict(os.environ, PYNN_SIMULATOR="pyNN.nest", HOME=str(tmp_path))
+    env.pop("PYTHONPATH", None)
+    p = subprocess.run([py, str(HERE / script)], cwd=tmp_path, env=env, capture_output=True,
+                       text=True, timeout=timeout)
+    out = [ln for ln in p.stdout.splitlines() if ln.startswith("RESULT ")]
+    assert p.returncode == 0 and out, f"NEST exited {p.returncode}\n{p.stderr[-3000:]}"
+    return json.loads(out[-1][len("RESULT "):])
+
+
 def test_poisson_sources_through_an_expanded_fixed_probability_projection(tmp_path):
     res, log = run_script("script_poisson_lif.py", tmp_path)
+    ref = run_on_nest("script_poisson_lif.py", tmp_path)
     n_src, t_s = len(res["src_counts"]), res["t_ms"] / 1000.0
     rate = sum(res["src_counts"]) / (n_src * t_s)
     sigma = (20.0 / (n_src * t_s)) ** 0.5                # Poisson error of the mean rate
     assert abs(rate - 20.0) < 4 * sigma, rate
     assert sum(res["counts"]) > 0
+    # the post rates agree with NEST's within Poisson error (4 sigma of the difference)
+    n_post = len(res["counts"])
+    r_board = sum(res["counts"]) / (n_post * t_s)
+    r_nest = sum(ref["counts"]) / (n_post * t_s)
+    assert abs(r_board - r_nest) < 4 * ((r_board + r_nest) / (n_post * t_s)) ** 0.5, \
+        (r_board, r_nest)
     v0 = res["v0"]                                   # drawn by the neuron expander
     assert len(v0) == 5 and len(set(v0)) == 5 and all(-65.0 <= v <= -55.0 for v in v0)
     for name in ("spike_source_poisson", "synapse_expander"):

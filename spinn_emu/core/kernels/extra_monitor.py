@@ -64,6 +64,10 @@ LAST_FLAG = 0x80000000
 MISSING_END = 0xFFFFFFFF
 MAX_MISSING_PER_PACKET = 66
 SCP_WRITE_CHUNK = 256
+#: the most one transfer may move (a chip's SDRAM is 128 MiB; more is a bad request,
+#: dropped, so a stray datagram cannot stall the chip's loop)
+MAX_TRANSFER_BYTES = 1 << 27
+MAX_IN_SEQ = MAX_TRANSFER_BYTES // DATA_IN_BYTES
 GATHERER_TAG_WORD = 5             # CONFIG region word: the IP tag
 FLAG_MC, FLAG_P2P, FLAG_NN, FLAG_FR = 1, 2, 4, 8     # DPRIFlags
 
@@ -159,6 +163,9 @@ class ExtraMonitor(_SystemKernel):
         cmd, tid = struct.unpack_from("<II", data)
         if cmd == START_SENDING and len(data) >= 16:
             addr, length = struct.unpack_from("<II", data, 8)
+            if length > MAX_TRANSFER_BYTES:
+                self.core.log(f"extra_monitor: data out of {length} bytes refused\n")
+                return
             try:
                 block = bytes(self.core.chip.mem.read(addr, length)) if length else b""
             except MemoryFault as e:
@@ -231,6 +238,11 @@ class DataSpeedUpGatherer(_SystemKernel):
         cmd, tid = struct.unpack_from("<II", data)
         if cmd == SEND_DATA_TO_LOCATION and len(data) >= 20:
             addr, xy, max_seq = struct.unpack_from("<III", data, 8)
+            if max_seq >= MAX_IN_SEQ:
+                self.core.log(f"data_speed_up_packet_gatherer: {max_seq + 1} sequences "
+                              "refused\n")
+                self.din = None
+                return
             self.din = [tid, addr, xy >> 16, xy & 0xFFFF, max_seq, {}]
         elif cmd == SEND_SEQ_DATA and len(data) >= 12 and self.din and self.din[0] == tid:
             seq, = struct.unpack_from("<I", data, 8)
