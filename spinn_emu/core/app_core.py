@@ -39,6 +39,7 @@ class AppCore:
         self.iobuf = 0
         self._end_tick = None           # first tick this core will not run (None: no end)
         self.pending_run_ticks = None   # set by SDP port 3 CMD_RUNTIME
+        self.pending_start_time = None  # FEC: the time the next run starts at (CMD_RUNTIME arg3)
         self.next_sync = S.CPU_STATE_SYNC0
         self.overruns = 0
         self.time_base = None           # board tick of this core's local tick 0
@@ -202,6 +203,11 @@ class AppCore:
     def _begin_run(self):
         """SYNC0/SYNC1 released the core: it runs from the engine's next tick."""
         self.state = S.CPU_STATE_RUN
+        start, self.pending_start_time = self.pending_start_time, None
+        if self.binary and start is not None and self.lockstep:
+            # FEC simulation.c: CMD_RUNTIME's arg3 is the core's time at the run's start
+            # (a reset sends 0)
+            self.time_base = self.chip.engine.next_tick - start
         started = getattr(self.kernel, "run_started", None)
         if started is not None:
             started()
@@ -312,6 +318,7 @@ class AppCore:
         cmd = req.cmd_rc
         if cmd == CMD_RUNTIME:
             self.pending_run_ticks = runtime_ticks(req.arg1, req.arg2, req.arg3)
+            self.pending_start_time = req.arg3      # FEC: the run starts at this time
             if self.state == S.CPU_STATE_PAUSE or (self.binary and self.initialised
                                                     and self.state == S.CPU_STATE_WAIT):
                 self.state = self.next_sync

@@ -206,3 +206,9 @@ def test_if_cond_exp(tmp_path):
     ge = np.array(res["gsyn_exc"])
     assert ge[:6, 0].tolist() == [0.0] * 6 and ge[7, 0] > 0      # conductance from tick 6
     assert "binary 'IF_cond_exp' emulated" in log
+
+
+def test_reset_repeats_the_first_run(tmp_path):
+    res, log = run_script("script_reset.py", tmp_path)
+    assert res["a"] == [[17.0, 66.0], [27.0], [], []]
+    assert res["b"] == res["a"]

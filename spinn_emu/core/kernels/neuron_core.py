@@ -812,6 +812,62 @@ class NeuronCore(RecordingKernel):
     def _commit(self):
         pass                        # neuron_core_tick records as it goes
 
+    # --- FEC binaries: state to SDRAM at a pause, back at a resume -----------------
+    #: (state row, word of the neuron's struct) of what ``neuron_impl_store_neuron_parameters``
+    #: writes back, and the words before/of the synapse block (set per model)
+    state_words = ()
+    neuron_struct_words = 9
+    pre_synapse_words = 10          # per neuron, before the synapse structs
+
+    def _neuron_words_size(self):
+        return 4 * (1 + self.n * self.neuron_param_words)
+
+    def pause(self, t):
+        super().pause(t)
+        if getattr(self, "fec", False) and self._initialised:
+            self._store_state()
+
+    def _store_state(self):
+        """``neuron_pause``: the state variables into NEURON_PARAMS in the host's layout
+        (what the host reads back, and what the next resume loads)."""
+        from spinn_emu.memory import MemoryFault
+        addr = self.region_table()[int(R.NEURON_PARAMS)].pointer
+        n = self.n
+        try:
+            words = np.frombuffer(self.core.chip.mem.read(addr, self._neuron_words_size()),
+                                  "<u4").copy()
+        except MemoryFault:
+            return
+        st = self.neurons.state
+        for row, w in self.state_words:
+            words[1 + np.arange(n) * self.neuron_struct_words + w] = st[row].astype(np.uint32)
+        syn = 1 + n * self.pre_synapse_words + np.arange(n) * 5
+        words[syn + 1] = st[self.s_isyn_exc].astype(np.uint32)
+        words[syn + 3] = st[self.s_isyn_inh].astype(np.uint32)
+        self.core.chip.mem.write(addr, words.astype("<u4").tobytes())
+
+    def run_started(self):
+        """``neuron_resume``: every run after the first reloads NEURON_PARAMS (the state
+        stored at the pause, or what the host wrote there, e.g. at a reset)."""
+        super().run_started()
+        if not getattr(self, "fec", False) or not self._initialised:
+            return
+        self._runs = getattr(self, "_runs", 0) + 1
+        if self._runs == 1:
+            return
+        try:
+            words = np.frombuffer(self.core.chip.mem.read(
+                self.region_table()[int(R.NEURON_PARAMS)].pointer, self._neuron_words_size()),
+                "<u4")
+            fresh = self._model_initialise(words, self.n)
+        except Exception as e:          # a bad rewrite: keep running on the old state
+            self.core.log(f"{self.name}: neuron parameters not reloaded: {e}\n")
+            return
+        m = self.neurons
+        np.copyto(m.params, fresh.params)      # in place: a batch may hold these arrays
+        np.copyto(m.syn, fresh.syn)
+        np.copyto(m.state, fresh.state)
+
     def _stop_counts(self):
         return f"{int(self.k[K_SENT])} spikes sent, {int(self.k[K_SPIKES_RX])} received"
 
@@ -839,6 +895,8 @@ class LifNeuronCore(NeuronCore):
     recordables = L.LIF_RECORDABLES
     rec_rows = (_lif.REC_V, _lif.REC_EXC, _lif.REC_INH)
     model_id = MODEL_LIF
+    state_words = ((_lif.S_V, 0), (_lif.S_REFRACT, 7))     # V, refract_timer
+    s_isyn_exc, s_isyn_inh = _lif.S_ISYN_EXC, _lif.S_ISYN_INH
 
     def _model_initialise(self, words, n):
         return _lif.lif_initialise(words, n)
@@ -851,6 +909,8 @@ class IzkNeuronCore(NeuronCore):
     recordables = L.IZK_RECORDABLES
     rec_rows = (_izk.REC_V, _izk.REC_EXC, _izk.REC_INH, _izk.REC_U)
     model_id = MODEL_IZK
+    state_words = ((_izk.S_V, 4), (_izk.S_U, 5), (_izk.S_THIS_H, 8))   # V, U, next_h
+    s_isyn_exc, s_isyn_inh = _izk.S_ISYN_EXC, _izk.S_ISYN_INH
 
     def _model_initialise(self, words, n):
         return _izk.izk_initialise(words, n)
@@ -864,6 +924,9 @@ class LifCondNeuronCore(NeuronCore):
     rec_rows = (_lif_cond.REC_V, _lif_cond.REC_EXC, _lif_cond.REC_INH)
     model_id = MODEL_LIF_COND
     neuron_param_words = L.LIF_COND_WORDS_PER_NEURON
+    state_words = ((_lif_cond.S_V, 0), (_lif_cond.S_REFRACT, 7))
+    s_isyn_exc, s_isyn_inh = _lif_cond.S_ISYN_EXC, _lif_cond.S_ISYN_INH
+    pre_synapse_words = 12          # LIF 9, input type 2, threshold 1
 
     def _model_initialise(self, words, n):
         return _lif_cond.lif_cond_initialise(words, n)
