@@ -11,7 +11,7 @@ STAMP  := $(VENV)/.installed
 SRC_HASH := $(shell cat $$(find spinn_emu -name '*.py' | sort) 2>/dev/null | sha1sum | cut -c1-12)
 export NUMBA_CACHE_DIR := $(CURDIR)/.numba_cache/$(SRC_HASH)
 
-.PHONY: demo test bench emu clean
+.PHONY: demo test bench bench-spynnaker emu clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "make: $(PYTHON) not found (Python 3.11 is required)"; exit 1; }
@@ -56,6 +56,11 @@ $(BENCH_STAMP):
 
 bench: $(STAMP) $(BENCH_STAMP)
 	$(PY) -m spinn_emu.bench --ref-python $(BENCH_VENV)/bin/python
+
+# Wall time of the tests/spynnaker scripts on the board and in sPyNNaker's virtual-board
+# mode (the table in docs/spynnaker.md).
+bench-spynnaker: $(STAMP) $(SPY_STAMP)
+	$(PY) -m tests.spynnaker.measure --python $(CURDIR)/$(SPY_VENV)/bin/python --repeats 3
 
 emu: $(STAMP)
 	$(VENV)/bin/spinn_emu boot --board spinn3

@@ -5,6 +5,11 @@ IDLE --load--> INIT --(wait flag)--> WAIT --START--> kernel init --> SYNC0
                    \\--(no wait)------------------> kernel init --> SYNC0
 SYNC0 --SYNC0 signal--> RUN; RUN --PAUSE--> PAUSE --CONT--> RUN;
 STOP (any state) --> IDLE; EXIT --> EXIT; bad image --> RTE (reason in IOBUF).
+
+An emulated FEC 7.4.1 binary (docs/spynnaker.md) differs: after start-up it is PAUSED
+until CMD_RUNTIME (then SYNC0), a run ends in READY, and CMD_RUNTIME's arg3 sets its
+time; a system binary goes to RUN at START and stays there; an expander runs to
+completion at START (EXIT, i.e. FINISHED).
 """
 import logging
 

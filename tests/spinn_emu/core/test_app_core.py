@@ -226,6 +226,30 @@ def test_garbage_image_goes_to_rte_with_a_reason(host, chip, image, why):
     assert v["iobuf"] == chip.mem.read_word(VCPU + 128 * 3 + 88)
 
 
+def _real_aplx(name):
+    """A real APLX's shape (docs/aplx.md): record table, code, build name, build date."""
+    from spinn_emu.protocol.aplx import build_name_field
+    body = bytes(range(256)) * 4 + build_name_field(name) + struct.pack("<I", 0x68EB56E3)
+    table = struct.pack("<16I", 2, 0, 64, len(body), 4, 0, 0, 0, *([0] * 8))
+    return table + body
+
+
+def test_an_unknown_real_binary_goes_to_rte_with_its_name(host, chip):
+    host.write(SDRAM_SYS, _real_aplx("IF_curr_alpha"))
+    host.ok(CMD_AR, id_op_mask(APP, True, [3]))
+    assert host.states()[3] == RTE
+    text = iobuf_text(chip, 3)
+    assert "'IF_curr_alpha' is not emulated" in text and "nothing is executed" in text
+
+
+def test_a_real_binary_the_board_emulates_is_loaded_by_its_name(host, chip):
+    host.write(SDRAM_SYS, _real_aplx("IF_curr_exp"))
+    host.ok(CMD_AR, id_op_mask(APP, True, [3]))
+    assert host.states()[3] == WAIT
+    assert chip.mem.read(VCPU + 128 * 3 + 72, 16).rstrip(b"\0") == b"IF_curr_exp"
+    assert "emulated by kernel 'lif'" in iobuf_text(chip, 3)
+
+
 def test_a_core_in_rte_can_be_loaded_again(host, idle_at_sys):
     host.write(SDRAM_SYS, bytes(32))
     host.ok(CMD_AR, id_op_mask(APP, False, [2]))
