@@ -41,6 +41,8 @@ class SpikeInjector(TickKernel):
         self.now = None
         self.fec = bool(getattr(self.core, "binary", None))
         self.send_buffer_loaded = not self.fec
+        self.sched_due = ()                 # the send buffer's schedule (FEC binaries)
+        self.sched_next = 0
         self.core.log(f"injector: prefix 0x{self.cfg.prefix:08x} "
                       f"({'upper' if self.cfg.prefix_type else 'lower'}), "
                       f"check_keys {self.cfg.check_keys}\n")
@@ -71,13 +73,51 @@ class SpikeInjector(TickKernel):
             if ended[0] or n >= size:
                 break
             n *= 4
-        n_before = len(self.pending)
+        # the run's schedule as sorted arrays (due tick, key, payload), sent by slices
+        dues, keys, pls = [], [], []
+        c = self.cfg
         for pkt in pkts:
-            if pkt.timestamp and pkt.payload_prefix is not None and pkt.payload_prefix < start:
+            due = pkt.payload_prefix if pkt.timestamp and pkt.payload_prefix is not None else start
+            if due < start or not c.has_key:
                 continue
-            self._accept(pkt)
-        self.core.log(f"reverse_iptag_multicast_source: {len(self.pending) - n_before} "
-                      f"buffered events from tick {start}\n")
+            for k, pl in injector_mc_packets(
+                    pkt, apply_prefix=bool(c.apply_prefix), prefix=c.prefix,
+                    prefix_upper=bool(c.prefix_type), check_keys=bool(c.check_keys),
+                    key_space=c.key_space, mask=c.mask):
+                dues.append(due)
+                keys.append(k)
+                pls.append(-1 if pl is None else pl)
+            self.received += len(pkt.keys)
+        order = np.argsort(np.asarray(dues, np.int64), kind="stable")
+        self.sched_due = np.asarray(dues, np.int64)[order]
+        self.sched_key = np.asarray(keys, np.uint32)[order]
+        self.sched_pl = np.asarray(pls, np.int64)[order]
+        self.sched_next = 0
+        self.core.log(f"reverse_iptag_multicast_source: {len(dues)} buffered events "
+                      f"from tick {start}\n")
+
+    def _send_scheduled(self, t, out):
+        """The buffered events due at tick ``t`` (in buffer order), as the C sends them."""
+        import numpy as np
+        due = self.sched_due
+        a = self.sched_next
+        if a >= due.size:
+            return
+        lo = int(np.searchsorted(due, t, "left"))
+        hi = int(np.searchsorted(due, t, "right"))
+        self.late += max(0, lo - a)
+        self.sched_next = hi
+        if hi <= max(a, lo):
+            return
+        sl = slice(max(a, lo), hi)
+        keys, pls = self.sched_key[sl], self.sched_pl[sl]
+        plain = pls < 0
+        if plain.all():
+            out.send(keys.copy())
+        else:
+            out.send(keys[plain].copy())
+            out.send(keys[~plain].copy(), pls[~plain].astype(np.uint32))
+        self.sent += hi - max(a, lo)
 
     def on_sdp(self, msg):
         if msg.dest_port != INJECTION_PORT:
@@ -114,6 +154,8 @@ class SpikeInjector(TickKernel):
         self.now = t
         if not self.send_buffer_loaded:
             self._load_send_buffer()
+        if len(self.sched_due):
+            self._send_scheduled(t, out)
         if not self.pending:
             return
         keep, keys, pls, pkeys = [], [], [], []
