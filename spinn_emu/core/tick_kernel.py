@@ -143,6 +143,15 @@ class TickKernel:
         if desc.used:
             self.check_output(desc.pointer, desc.size, what or f"output region {rid}")
 
+    def user1_region(self):
+        """(region id, its words) of the region vcpu ``user1`` names: how sPyNNaker points
+        its expanders at their builder region."""
+        from spinn_emu.protocol.structs import VCPU_OFF_USER0
+        rid = self.core.chip.mem.read_word(self.core.vcpu + VCPU_OFF_USER0 + 4)
+        if rid >= len(self.region_table()):
+            raise self._error(f"user1 = {rid} is not a region id")
+        return rid, np.frombuffer(self.region_bytes(rid), dtype="<u4")
+
     def region_gap_words(self, rid):
         """Words from region ``rid`` to the next region above it (None if it is the last):
         the extent of a region the host reserved without writing (sPyNNaker's table

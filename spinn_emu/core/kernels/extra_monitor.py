@@ -38,6 +38,8 @@ import struct
 import numpy as np
 
 from spinn_emu.consts import PORT_ETH
+from spinn_emu.core.app_core import KernelError
+from spinn_emu.core.tick_kernel import TickKernel
 from spinn_emu.memory import MemoryFault
 from spinn_emu.protocol.errors import ProtocolError
 from spinn_emu.protocol.sdp import SdpMessage
@@ -116,18 +118,16 @@ class _Reinjector:
         self._reply(msg, req, ok())
 
 
-class _SystemKernel(_Reinjector):
-    #: app_core: START puts it in RUNNING, where it stays (a system binary)
+class _SystemKernel(_Reinjector, TickKernel):
+    #: app_core: START puts it in RUNNING, where it stays (a system binary); it is
+    #: outside the tick engine's lockstep and its 1 kHz timer does nothing
     system_running = True
     lockstep = False
-
-    def __init__(self, core):
-        self.core = core
 
     def initialise(self):
         self._reinjection_init()
 
-    def tick(self):
+    def tick(self, *unused):
         pass
 
     def on_signal(self, sig):
@@ -207,12 +207,10 @@ class DataSpeedUpGatherer(_SystemKernel):
 
     def initialise(self):
         super().initialise()
-        from spinn_emu.core.tick_kernel import TickKernel
-        regions = TickKernel(self.core)          # the FEC data-spec table (user0)
-        try:
-            words = np.frombuffer(regions.region_bytes(0), "<u4")
+        try:                                     # the FEC data-spec table (user0)
+            words = np.frombuffer(self.region_bytes(0), "<u4")
             self.tag = int(words[GATHERER_TAG_WORD]) if words.size > GATHERER_TAG_WORD else 0
-        except Exception:                        # no config: no tag to answer through
+        except KernelError:                      # no config: no tag to answer through
             self.tag = 0
         self.tid = 0
         self.core.write_vcpu(VCPU_OFF_USER0 + 4, 0)

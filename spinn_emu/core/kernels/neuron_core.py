@@ -678,11 +678,7 @@ class NeuronCore(RecordingKernel):
         mat_raw = rd.read(R.SYNAPTIC_MATRIX, required=False)
         if mat_raw is None and self.fec and rd.table[int(R.SYNAPTIC_MATRIX)].pointer:
             # reserved for the synapse expander: as far as the next region
-            from .synapse_expander_core import region_gap_words
-            try:
-                gap = region_gap_words(rd.table, int(R.SYNAPTIC_MATRIX))
-            except KernelError:
-                gap = 0
+            gap = self.region_gap_words(int(R.SYNAPTIC_MATRIX))
             mat_raw = rd.read_reserved(R.SYNAPTIC_MATRIX, 4 * gap) if gap else None
         mat = (np.frombuffer(mat_raw, dtype="<u4").astype(np.int64) if mat_raw is not None
                else np.zeros(0, dtype=np.int64))

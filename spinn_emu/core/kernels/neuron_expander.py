@@ -42,7 +42,6 @@ import numpy as np
 from spinn_emu.core.app_core import KernelError
 from spinn_emu.core.tick_kernel import TickKernel
 from spinn_emu.memory import MemoryFault
-from spinn_emu.protocol.structs import VCPU_OFF_USER0
 
 REPEAT_PER_NEURON = 0xFFFFFFFF
 ALL_NEURONS_RECORDED = 0x7FFFFFFF
@@ -199,11 +198,8 @@ class NeuronExpander(TickKernel):
     def initialise(self):
         core = self.core
         mem = core.chip.mem
-        rid = mem.read_word(core.vcpu + VCPU_OFF_USER0 + 4)        # user1
+        _, words = self.user1_region()
         table = self.region_table()
-        if rid >= len(table):
-            raise KernelError(f"user1 = {rid} is not a region id")
-        words = np.frombuffer(self.region_bytes(rid), dtype="<u4")
         cur = _Words(words)
         head = cur.take(HEADER_WORDS)
         params_rid, rec_rid = int(head[0]), int(head[1])

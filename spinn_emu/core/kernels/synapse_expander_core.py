@@ -15,20 +15,9 @@ import numpy as np
 from spinn_emu.core.app_core import KernelError
 from spinn_emu.core.tick_kernel import TickKernel
 from spinn_emu.memory import MemoryFault
-from spinn_emu.protocol.structs import VCPU_OFF_USER0
 
 #: builder header words (golden-next/expander README §2): region ids 0-3, n_in_edges 4
 N_IN_EDGES_WORD = 4
-
-
-def region_gap_words(table, rid) -> int:
-    """Words from region ``rid`` to the next region above it: the size of a region the
-    host reserved without writing (its table entry says 0 words)."""
-    start = table[rid].pointer
-    above = [d.pointer for d in table if d.used and d.pointer > start]
-    if not above:
-        raise KernelError(f"region {rid} was reserved without a size and is the last one")
-    return (min(above) - start) // 4
 
 
 class SynapseExpander(TickKernel):
@@ -38,11 +27,8 @@ class SynapseExpander(TickKernel):
     def initialise(self):
         core = self.core
         mem = core.chip.mem
-        rid = mem.read_word(core.vcpu + VCPU_OFF_USER0 + 4)        # user1
+        _, words = self.user1_region()
         table = self.region_table()
-        if rid >= len(table):
-            raise KernelError(f"user1 = {rid} is not a region id")
-        words = np.frombuffer(self.region_bytes(rid), dtype="<u4")
         if words.size <= N_IN_EDGES_WORD:
             raise KernelError(f"connection builder region: {words.size} words")
         n_edges = int(words[N_IN_EDGES_WORD])
@@ -55,7 +41,10 @@ class SynapseExpander(TickKernel):
                               "which has no pointer")
         from . import synapse_expander as X
         desc = table[matrix_rid]
-        n_words = desc.n_words or region_gap_words(table, matrix_rid)
+        n_words = desc.n_words or self.region_gap_words(matrix_rid)
+        if not n_words:
+            raise KernelError(f"matrix region {matrix_rid} was reserved without a size "
+                              "and is the last one")
         try:
             matrix = np.frombuffer(mem.read(desc.pointer, 4 * n_words), "<u4").copy()
             done = X.expand_on_core(words, matrix)
