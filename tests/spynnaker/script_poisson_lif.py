@@ -10,7 +10,9 @@ import sys
 # pyNN.spiNNaker, or PYNN_SIMULATOR (pyNN.nest) for the same script on NEST
 sim = importlib.import_module(os.environ.get("PYNN_SIMULATOR", "pyNN.spiNNaker"))
 
-N_SRC, N_POST, RATE, P_CONN, W, T_MS = 100, 100, 20.0, 0.1, 0.6, 2000
+# many sources, a driven regime: the mean rate barely depends on the random network
+# (NEST, 8 networks: 32.7 Hz, sd 0.19), so the comparison with NEST is a sharp one
+N_SRC, N_POST, RATE, P_CONN, W, T_MS = 1000, 200, 20.0, 0.1, 0.1, 2000
 
 sim.setup(timestep=1.0)
 src = sim.Population(N_SRC, sim.SpikeSourcePoisson(rate=RATE), label="poisson")

@@ -169,14 +169,16 @@ def test_poisson_sources_through_an_expanded_fixed_probability_projection(tmp_pa
     n_src, t_s = len(res["src_counts"]), res["t_ms"] / 1000.0
     rate = sum(res["src_counts"]) / (n_src * t_s)
     sigma = (20.0 / (n_src * t_s)) ** 0.5                # Poisson error of the mean rate
+    assert n_src == 1000
     assert abs(rate - 20.0) < 4 * sigma, rate
     assert sum(res["counts"]) > 0
-    # the post rates agree with NEST's within Poisson error (4 sigma of the difference)
-    n_post = len(res["counts"])
-    r_board = sum(res["counts"]) / (n_post * t_s)
-    r_nest = sum(ref["counts"]) / (n_post * t_s)
-    assert abs(r_board - r_nest) < 4 * ((r_board + r_nest) / (n_post * t_s)) ** 0.5, \
-        (r_board, r_nest)
+    # the mean post rates agree with NEST's within 4 standard errors of the difference
+    # (each from its per-neuron spread, which holds the Poisson and connectivity noise)
+    rb = np.array(res["counts"]) / t_s
+    rn = np.array(ref["counts"]) / t_s
+    se = (rb.var() / rb.size + rn.var() / rn.size) ** 0.5
+    assert abs(rb.mean() - rn.mean()) < 4 * se, (rb.mean(), rn.mean(), se)
+    assert 25.0 < rn.mean() < 40.0                   # the regime the script is meant for
     v0 = res["v0"]                                   # drawn by the neuron expander
     assert len(v0) == 5 and len(set(v0)) == 5 and all(-65.0 <= v <= -55.0 for v in v0)
     for name in ("spike_source_poisson", "synapse_expander"):
