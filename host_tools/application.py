@@ -22,7 +22,8 @@ from spinn_emu.protocol.simulation import CMD_RUNTIME, SIMULATION_CONTROL_PORT, 
 from host_tools import controller as ctl
 from host_tools.loader import load_regions, read_channel, read_provenance
 
-KERNEL = {"lif": "lif", "izk": "izk", "poisson": "poisson", "injector": "injector",
+KERNEL = {"lif": "lif", "izk": "izk", "lif_cond": "lif_cond", "poisson": "poisson",
+          "injector": "injector",
           "array": "array"}
 #: provenance counters worth a warning when non-zero (name -> what it means)
 WARN = {"timer_tic_has_overrun": "ticks overran (real time not held)",
@@ -189,7 +190,7 @@ def provenance(conn, mapping):
     """{slice label: {counter: value}} of every neuron and Poisson core."""
     out = {}
     for s in mapping.slices:
-        if s.pop.model in ("lif", "izk", "poisson") and s.layout is not None:
+        if s.pop.model in ("lif", "izk", "lif_cond", "poisson") and s.layout is not None:
             (x, y), _ = mapping.where(s)
             kind = "poisson" if s.pop.model == "poisson" else "neuron"
             out[s.label] = read_provenance(conn, x, y, s.layout, kind)

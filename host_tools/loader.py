@@ -44,9 +44,10 @@ def population_regions(model, neurons, *, base_key, sources=(), shifts=(5, 5),
         pt, mat = rules.build_synaptic_data(list(sources), max_delay_slots=max_delay_slots)
     else:
         pt, mat = synaptic_data
-    build = L.build_lif_params if model == "lif" else L.build_izk_params
+    build = {"lif": L.build_lif_params, "izk": L.build_izk_params,
+             "lif_cond": L.build_lif_cond_params}[model]
     rates = {v: 1 for v in record}
-    n_vars = len(L.LIF_RECORDABLES if model == "lif" else L.IZK_RECORDABLES)
+    n_vars = len(L.IZK_RECORDABLES if model == "izk" else L.LIF_RECORDABLES)
     regions = {
         R.SYSTEM: L.build_system_region(model, timer_period_us, time_scale_factor, run_ticks,
                                         L.PACING_REAL_TIME if pacing is None else pacing),

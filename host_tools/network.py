@@ -7,6 +7,8 @@ Units are PyNN's: ms, mV, nA, nF, Hz. Models:
 
 * ``lif`` -- IF_curr_exp (sPyNNaker's LIF with exponential current synapses);
 * ``izk`` -- Izhikevich with exponential current synapses (IZK_curr_exp);
+* ``lif_cond`` -- IF_cond_exp (LIF with exponential conductance synapses; weights in
+  µS, recorded gsyn in µS);
 * ``poisson`` -- SpikeSourcePoisson, a rate per source (changeable while running);
 * ``array`` -- SpikeSourceArray, a list of spike times per source;
 * ``injector`` -- a live spike injector (SpikeInjector): the host or any UDP
@@ -19,19 +21,26 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-MODELS = ("lif", "izk", "poisson", "array", "injector")
-NEURON_MODELS = ("lif", "izk")
+MODELS = ("lif", "izk", "lif_cond", "poisson", "array", "injector")
+NEURON_MODELS = ("lif", "izk", "lif_cond")
 SOURCE_MODELS = ("poisson", "array", "injector")
 RECORDABLES = {"lif": ("spikes", "v", "gsyn_exc", "gsyn_inh"),
                "izk": ("spikes", "v", "gsyn_exc", "gsyn_inh"),
+               "lif_cond": ("spikes", "v", "gsyn_exc", "gsyn_inh"),
                "poisson": ("spikes",), "array": (), "injector": ()}
 #: PyNN's defaults (IF_curr_exp, Izhikevich + exponential synapses), as sPyNNaker uses them
 DEFAULTS = {
     "lif": dict(cm=1.0, tau_m=20.0, tau_refrac=0.1, tau_syn_E=5.0, tau_syn_I=5.0,
                 v_rest=-65.0, v_reset=-65.0, v_thresh=-50.0, i_offset=0.0),
     "izk": dict(a=0.02, b=0.2, c=-65.0, d=2.0, tau_syn_E=5.0, tau_syn_I=5.0, i_offset=0.0),
+    "lif_cond": dict(cm=1.0, tau_m=20.0, tau_refrac=0.1, tau_syn_E=5.0, tau_syn_I=5.0,
+                     v_rest=-65.0, v_reset=-65.0, v_thresh=-50.0, i_offset=0.0,
+                     e_rev_E=0.0, e_rev_I=-70.0),
 }
-INITIAL = {"lif": dict(v=-65.0), "izk": dict(v=-70.0, u=-14.0)}
+INITIAL = {"lif": dict(v=-65.0), "izk": dict(v=-70.0, u=-14.0), "lif_cond": dict(v=-65.0)}
+#: what a weight is multiplied by on its way into the ring buffer: the conductance
+#: input type's weight scale (sPyNNaker ``input_type_conductance``; golden README §7)
+WEIGHT_SCALE = {"lif_cond": 1024.0}
 RECEPTORS = ("excitatory", "inhibitory")
 
 

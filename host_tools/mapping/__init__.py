@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from host_tools.mapping import regions as rg
-from host_tools.network import NetworkError
+from host_tools.network import WEIGHT_SCALE, NetworkError
 from host_tools.mapping.keys import allocate_keys
 from host_tools.mapping.minimise import minimise
 from host_tools.mapping.partition import partition
@@ -85,7 +85,8 @@ def map_network(network, machine, *, run_ticks=0, pacing=None, placer="spread",
         i, j, w, d = conns[k]
         n_syn += len(i)
         t = INH if pr.receptor == "inhibitory" else EXC
-        wi = weights_to_int(w, shifts[pr.post][t])
+        wi = weights_to_int(w * WEIGHT_SCALE.get(network.population(pr.post).model, 1.0),
+                            shifts[pr.post][t])
         pre_sl, post_sl = by_pop[pr.pre], by_pop[pr.post]
         pre_lo = np.array([s.lo for s in pre_sl])
         post_lo = np.array([s.lo for s in post_sl])

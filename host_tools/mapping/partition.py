@@ -10,17 +10,18 @@ UDP events into packets).
 """
 from dataclasses import dataclass
 
-from host_tools.network import NetworkError, Population
+from host_tools.network import NEURON_MODELS, NetworkError, Population
 
 DTCM = 64 * 1024                 # ARM968 data TCM per core
 DTCM_RESERVED = 12 * 1024        # stack, SARK, the kernel's own statics (estimate)
-MAX_ATOMS = {"lif": 256, "izk": 256, "poisson": 256, "array": 256}
+MAX_ATOMS = {"lif": 256, "izk": 256, "lif_cond": 256, "poisson": 256, "array": 256}
 MAX_INJECTOR_IDS = 1 << 12       # the key bits an injector slice owns (keys.py)
 RING_SLOTS = 16                  # delay slots of the ring buffer (1..16 ticks)
 # bytes per neuron in DTCM: state + params + synapse state, ring buffer (2 types x
 # 16 slots x u16), recording indices and the spike bitfield (chip-and-kernels §7)
 _PER_NEURON = {"lif": 32 + 12 + 4 + 2 * RING_SLOTS * 2 + 16,
                "izk": 36 + 12 + 4 + 2 * RING_SLOTS * 2 + 16,
+               "lif_cond": 40 + 12 + 4 + 2 * RING_SLOTS * 2 + 16,
                "poisson": 48, "array": 16}
 
 
@@ -91,7 +92,7 @@ def partition(network, max_atoms=None):
             step = p.size
         else:
             step = atoms_per_core(p.model, max_atoms)
-            if p.model in ("lif", "izk"):
+            if p.model in NEURON_MODELS:
                 step = min(step, sdram_atoms(network, p))
         for lo in range(0, p.size, step):
             slices.append(Slice(p, lo, min(p.size, lo + step), len(slices)))

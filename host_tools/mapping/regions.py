@@ -13,7 +13,7 @@ from spinn_emu.protocol.live_io import InjectorConfig
 from host_tools.loader import poisson_regions, population_regions
 from host_tools.mapping.synapses import synaptic_data
 from host_tools.mapping.keys import KEY_SHIFT
-from host_tools.network import DEFAULTS, INITIAL, NetworkError, values
+from host_tools.network import DEFAULTS, INITIAL, NEURON_MODELS, NetworkError, values
 
 RATE_ID_MASK = (1 << KEY_SHIFT) - 1        # the source id bits of a rate-control key
 
@@ -47,7 +47,7 @@ def slice_regions(s, key, params, blocks, shifts, *, run_ticks=0, pacing=None,
     (base, _mask, colour) = key
     pop = s.pop
     period = 1000 * time_scale_factor
-    if pop.model in ("lif", "izk"):
+    if pop.model in NEURON_MODELS:
         neurons = [{k: float(v[i]) for k, v in params.items()} for i in range(s.lo, s.hi)]
         record, ids = [], {}
         for var in pop.record:

@@ -16,7 +16,7 @@ import numpy as np
 
 from spinn_emu.protocol import regions as L
 from host_tools.mapping import rules
-from host_tools.network import Distribution, FromList, NetworkError, values
+from host_tools.network import WEIGHT_SCALE, Distribution, FromList, NetworkError, values
 
 MAX_DELAY_TICKS = 16             # the ring buffer's delay slots (no delay extensions)
 LOG_N_NEURONS, LOG_N_TYPES, LOG_MAX_DELAY = 8, 1, 4
@@ -71,7 +71,8 @@ def ring_buffer_shifts(network, conns):
         post = network.population(pr.post)
         fan_in = int(np.bincount(j, minlength=post.size).max())
         t = INH if pr.receptor == "inhibitory" else EXC
-        bound[pr.post][t] += spikes_per_tick(network.population(pr.pre)) * w.max() * fan_in
+        bound[pr.post][t] += (spikes_per_tick(network.population(pr.pre)) * w.max() * fan_in
+                              * WEIGHT_SCALE.get(post.model, 1.0))
     return {lab: tuple(rules.ring_buffer_shift(b) for b in v) for lab, v in bound.items()}
 
 
