@@ -462,6 +462,38 @@ def _all_to_all_or_fixed_prob(matrix, e, wp, dp, ws, core, stats, fixed_prob):
 
 
 @njit(cache=True)
+def _write_from_random_pre(matrix, e, core, n_values, pre_lo, post, local_post, w, d, ws,
+                           stats, allow_self, wide):
+    """fixed_pre / fixed_total with replacement: draw a pre (15-bit or, ``wide``, 32-bit
+    ``random_in_range`` on the core RNG) until its row takes the synapse; a draw counts
+    only when the pre is allowed, and 10 counted failures are the C's rt_error
+    ("Couldn't find a row to write to!")."""
+    n_tries = 0
+    n_refused = 0
+    while True:
+        if wide:
+            pre = (_random_in_range_32(core, n_values) + pre_lo) & _M32
+        else:
+            pre = (_random_in_range_15(core, n_values) + pre_lo) & _M32
+        if allow_self or pre != post:
+            n_refused = 0
+            st = _write_synapse(matrix, e, pre, local_post, w, d, ws, stats)
+            if st < 0:
+                return st
+            if st == 1:
+                return ST_OK
+            n_tries += 1
+            if n_tries >= MAX_WRITE_TRIES:
+                return ERR_NO_ROW
+        else:
+            n_refused += 1
+            if n_refused >= _ENDLESS_DRAWS:
+                stats[S_PRE] = pre
+                stats[S_POST] = post
+                return ERR_ENDLESS
+
+
+@njit(cache=True)
 def _fixed_pre(matrix, e, wp, dp, ws, core, stats):
     post_start, post_end = _post_range(e)
     allow_self = e[E_C0] != 0
@@ -477,28 +509,10 @@ def _fixed_pre(matrix, e, wp, dp, ws, core, stats):
                 w, d, st = _weight_and_delay(e, wp, dp, core)
                 if st != ST_OK:
                     return st
-                written = False
-                n_tries = 0
-                n_refused = 0
-                while True:
-                    pre = (_random_in_range_15(core, n_values) + pre_lo) & _M32
-                    if allow_self or pre != post:
-                        n_refused = 0
-                        st = _write_synapse(matrix, e, pre, local_post, w, d, ws, stats)
-                        if st < 0:
-                            return st
-                        written = st == 1
-                        n_tries += 1
-                    else:
-                        n_refused += 1
-                        if n_refused >= _ENDLESS_DRAWS:
-                            stats[S_PRE] = pre
-                            stats[S_POST] = post
-                            return ERR_ENDLESS
-                    if written or n_tries >= MAX_WRITE_TRIES:
-                        break
-                if not written:
-                    return ERR_NO_ROW    # "Couldn't find a row to write to!"
+                st = _write_from_random_pre(matrix, e, core, n_values, pre_lo, post,
+                                            local_post, w, d, ws, stats, allow_self, False)
+                if st != ST_OK:
+                    return st
         else:
             # reservoir sampling; j == post compares a local index with a global id
             replace_start = n_conns
@@ -618,28 +632,10 @@ def _fixed_total(matrix, e, wp, dp, ws, core, pop, stats):
                 w, d, st = _weight_and_delay(e, wp, dp, core)
                 if st != ST_OK:
                     return st
-                written = False
-                n_tries = 0
-                n_refused = 0
-                while True:
-                    pre = (_random_in_range_32(core, n_pre) + pre_lo) & _M32
-                    if allow_self or pre != post:
-                        n_refused = 0
-                        st = _write_synapse(matrix, e, pre, local_post, w, d, ws, stats)
-                        if st < 0:
-                            return st
-                        written = st == 1
-                        n_tries += 1
-                    else:
-                        n_refused += 1
-                        if n_refused >= _ENDLESS_DRAWS:
-                            stats[S_PRE] = pre
-                            stats[S_POST] = post
-                            return ERR_ENDLESS
-                    if written or n_tries >= MAX_WRITE_TRIES:
-                        break
-                if not written:
-                    return ERR_NO_ROW
+                st = _write_from_random_pre(matrix, e, core, n_pre, pre_lo, post,
+                                            local_post, w, d, ws, stats, allow_self, True)
+                if st != ST_OK:
+                    return st
         return ST_OK
     conn_pre = np.zeros(max(n_conns, 1), dtype=np.int64)
     conn_post = np.zeros(max(n_conns, 1), dtype=np.int64)
