@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "make: $(PYTHON) not found (Python 3.11 is required)"; exit 1; }
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e ".[test,plot]" --config-settings editable_mode=compat
+	$(PY) -m pip install -q -e ".[test,plot,pynn]" --config-settings editable_mode=compat
 	@touch $(STAMP)
 
 # Unmodified sPyNNaker 1!7.4.1 (tests/spynnaker) pins its own numpy and PyNN: a venv of its own,
@@ -43,6 +43,7 @@ test: $(STAMP) $(SPY_STAMP)
 	$(PY) -m pytest -q -rs tests/spinn_emu tests/host_tools tests/lsm_app tests/board tests/interop
 	SPINN_EMU_TEST_WORKERS=4 $(PY) -m pytest -q -rs tests/board tests/interop
 	SPINN_EMU_SPYNNAKER_PYTHON=$(CURDIR)/$(SPY_VENV)/bin/python $(PY) -m pytest -q -rs tests/spynnaker
+	SPINN_EMU_NEST_PYTHON=$(CURDIR)/$(SPY_VENV)/bin/python $(PY) -m pytest -q -rs tests/pynn
 
 # The reference simulators live in a venv of their own, so make test never installs them.
 BENCH_VENV  := .venv-bench

@@ -48,7 +48,10 @@ def load(conn, mapping, app_id, progress=lambda text: None):
             progress(f"loading: regions of {k + 1} of {n} cores written")
     if mapping.gatherer is not None:
         (x, y), p = mapping.gatherer
-        load_regions(conn, x, y, p, app_id, {0: L.build_system_region("gatherer"),
+        load_regions(conn, x, y, p, app_id, {0: L.build_system_region(
+                                                 "gatherer", mapping.timer_period_us,
+                                                 mapping.time_scale_factor, 0,
+                                                 L.PACING_REAL_TIME, mapping.flags),
                                              1: GathererConfig(sdp_tag=mapping.live_tag).build(),
                                              2: 64})
     for (x, y), entries in sorted(mapping.tables.items()):

@@ -28,7 +28,7 @@ def population_regions(model, neurons, *, base_key, sources=(), shifts=(5, 5),
                        record=("spikes",), run_ticks=0, pacing=None, timer_period_us=1000,
                        time_scale_factor=1, max_delay_slots=16, record_space=None,
                        n_colour_bits=4, synaptic_data=None, record_ids=None,
-                       incoming_spike_buffer_size=256):
+                       incoming_spike_buffer_size=256, dt_ms=1.0, flags=0):
     """Regions of a lif / izk core: ``neurons`` are PyNN parameter dicts,
     ``sources`` the :class:`SynapticSource` entries of its master population
     table (or ``synaptic_data``: its (POPULATION_TABLE, SYNAPTIC_MATRIX) bytes, made
@@ -50,10 +50,11 @@ def population_regions(model, neurons, *, base_key, sources=(), shifts=(5, 5),
     n_vars = len(L.IZK_RECORDABLES if model == "izk" else L.LIF_RECORDABLES)
     regions = {
         R.SYSTEM: L.build_system_region(model, timer_period_us, time_scale_factor, run_ticks,
-                                        L.PACING_REAL_TIME if pacing is None else pacing),
+                                        L.PACING_REAL_TIME if pacing is None else pacing,
+                                        flags),
         R.CORE_PARAMS: L.build_core_params(n, shifts, rules.neuron_keys(base_key, n, n_colour_bits),
                                            n_colour_bits),
-        R.NEURON_PARAMS: build(neurons),
+        R.NEURON_PARAMS: build(neurons, dt_ms=dt_ms),
         R.CURRENT_SOURCE_PARAMS: L.build_current_source_params(),
         R.SYNAPSE_PARAMS: L.build_synapse_params(
             shifts, max_delay_slots, incoming_spike_buffer_size=incoming_spike_buffer_size),
@@ -97,21 +98,29 @@ def recording_spaces(model, n, record, record_ids, run_ticks, n_channels):
 
 def poisson_regions(rates_hz, *, base_key, seed, run_ticks=0, pacing=None,
                     timer_period_us=1000, record_space=1 << 20, n_colour_bits=4,
-                    set_rate_mask=0, first_source_id=0, max_rate=None):
-    """Regions of a poisson core: one constant rate per source, from tick 0 (changed
-    live by rate packets when ``set_rate_mask`` is given; ``max_rate`` bounds them)."""
+                    set_rate_mask=0, first_source_id=0, max_rate=None, starts=None,
+                    durations=None, dt_ms=1.0, time_scale_factor=1, flags=0):
+    """Regions of a poisson core: one rate per source, from ``starts`` (ms, default 0)
+    for ``durations`` (ms, inf or None: forever), changed live by rate packets when
+    ``set_rate_mask`` is given (``max_rate`` bounds them)."""
     from spinn_emu.protocol import regions as L
     from host_tools.mapping import rules
     R = L.PoissonRegion
     n = len(rates_hz)
-    sources = [[(float(r), 0.0, None)] for r in rates_hz]
+    starts = starts or [0.0] * n
+    durations = durations or [None] * n
+    sources = [[(float(r), float(a), None if d is None or d == float("inf") else float(d))]
+               for r, a, d in zip(rates_hz, starts, durations)]
     return {
-        R.SYSTEM: L.build_system_region("poisson", timer_period_us, 1, run_ticks,
-                                        L.PACING_REAL_TIME if pacing is None else pacing),
+        R.SYSTEM: L.build_system_region("poisson", timer_period_us, time_scale_factor,
+                                        run_ticks,
+                                        L.PACING_REAL_TIME if pacing is None else pacing,
+                                        flags),
         R.POISSON_PARAMS: L.build_poisson_params(
             n, L.mars_kiss_seed(seed), keys=rules.neuron_keys(base_key, n, n_colour_bits),
+            dt_ms=dt_ms,
             max_spikes_per_tick=rules.poisson_max_spikes_per_tick(
-                max(list(rates_hz) + [max_rate or 0], default=0)),
+                max(list(rates_hz) + [max_rate or 0], default=0), dt_ms),
             set_rate_neuron_id_mask=set_rate_mask, first_source_id=first_source_id,
             n_colour_bits=n_colour_bits),
         R.RATES: 4 * (2 + 6) * n,

@@ -42,6 +42,8 @@ INITIAL = {"lif": dict(v=-65.0), "izk": dict(v=-70.0, u=-14.0), "lif_cond": dict
 #: input type's weight scale (sPyNNaker ``input_type_conductance``; golden README §7)
 WEIGHT_SCALE = {"lif_cond": 1024.0}
 RECEPTORS = ("excitatory", "inhibitory")
+#: the shortest time step (sPyNNaker runs 0.1 ms steps with a time-scale factor of 10)
+MIN_TIMESTEP_MS = 0.1
 
 
 class NetworkError(ValueError):
@@ -216,6 +218,31 @@ class FromList:
         return (a[:, 2], a[:, 3]) if a.size and a.shape[1] == 4 else (None, None)
 
 
+@dataclass(frozen=True, eq=False)
+class FromArrays:
+    """Explicit connections as arrays: pre and post indices, weight magnitudes and
+    delays (ms), one entry per synapse (what host_tools.pynn builds from PyNN's own
+    connectors)."""
+    pre: np.ndarray
+    post: np.ndarray
+    weights: np.ndarray
+    delays: np.ndarray
+
+    def per_post(self, n_pre, n_post):
+        return len(self.pre) / max(n_post, 1)
+
+    def connect(self, n_pre, n_post, rng, same):
+        i = np.asarray(self.pre, np.int64)
+        j = np.asarray(self.post, np.int64)
+        if i.size and (i.min() < 0 or i.max() >= n_pre or j.min() < 0 or j.max() >= n_post):
+            raise NetworkError(f"from_arrays: an index is outside the populations "
+                               f"({n_pre} pre, {n_post} post)")
+        return i, j
+
+    def weights_delays(self):
+        return (np.asarray(self.weights, np.float64), np.asarray(self.delays, np.float64))
+
+
 def _drop_self(i, j, drop):
     if drop:
         keep = i != j
@@ -262,6 +289,8 @@ class Population:
     params: dict = field(default_factory=dict)       # lif / izk, PyNN names
     initial: dict = field(default_factory=dict)      # v (and u for izk)
     rate: object = 0.0                               # poisson, Hz
+    start: object = 0.0                              # poisson: ms before it starts
+    duration: object = None                          # poisson: ms it lasts (None: forever)
     spike_times: list = None                         # array: one list of ms per source
     record: dict = field(default_factory=dict)       # variable -> "all" or neuron ids
     live_output: bool = False                        # its spikes go to the live gatherer
@@ -311,9 +340,10 @@ class Network:
 
     def validate(self):
         """Raise NetworkError naming the first problem found; returns self."""
-        if self.timestep_ms != 1.0:
+        dt_us = self.timestep_ms * 1000.0
+        if not (MIN_TIMESTEP_MS <= self.timestep_ms <= 1.0) or abs(dt_us - round(dt_us)) > 1e-6:
             raise NetworkError(f"timestep_ms = {self.timestep_ms}: the board's kernels run "
-                               "at 1.0 ms")
+                               f"at a whole number of µs from {MIN_TIMESTEP_MS} to 1.0 ms")
         seen = set()
         for k, p in enumerate(self.populations):
             where = f"population[{k}] ({p.label})"

@@ -45,6 +45,9 @@ class Mapping:
     n_synapses: int = 0
     unminimised: dict = field(default_factory=dict)   # chip -> entries before minimising
     live_tag: int = 1
+    timer_period_us: int = 1000      # dt in µs x time-scale factor (every core's timer)
+    time_scale_factor: int = 1
+    flags: int = 0                   # the SYSTEM regions' flags
 
     def slices_of(self, label):
         return [s for s in self.slices if s.pop.label == label]
@@ -55,7 +58,7 @@ class Mapping:
 
 def map_network(network, machine, *, run_ticks=0, pacing=None, placer="spread",
                 router_entries=None, time_scale_factor=1, live_tag=1, max_atoms=None,
-                entries_per_neuron=False, sdram=None, busy_cores=None):
+                entries_per_neuron=False, sdram=None, busy_cores=None, flags=0):
     """Run the pipeline. ``router_entries``: {chip: free entries} from discovery
     (default ROUTER_ENTRIES each), ``sdram``: {chip: largest free SDRAM block} (each
     core's regions are one block; checked when given), ``busy_cores``: {chip: cores
@@ -149,11 +152,14 @@ def map_network(network, machine, *, run_ticks=0, pacing=None, placer="spread",
         regions[s.index] = rg.slice_regions(
             s, keys[s.index], params[s.pop.label], blocks.get(s.index, []),
             shifts.get(s.pop.label, (0, 0)), run_ticks=run_ticks, pacing=pacing,
-            time_scale_factor=time_scale_factor, seed=network.seed)
+            time_scale_factor=time_scale_factor, seed=network.seed,
+            dt_ms=network.timestep_ms, flags=flags)
     if sdram:
         _check_sdram(slices, placements, regions, sdram)
     return Mapping(network, machine, slices, placements, keys, tables, regions, gatherer,
-                   shifts, n_syn, raw, live_tag)
+                   shifts, n_syn, raw, live_tag,
+                   int(round(network.timestep_ms * 1000)) * time_scale_factor,
+                   time_scale_factor, flags)
 
 
 def _check_sdram(slices, placements, regions, sdram):

@@ -4,9 +4,11 @@
 * :func:`neuron_parameters` -- per-neuron values of a population (numbers,
   per-neuron lists and distributions resolved with the network's seed);
 * :func:`slice_regions` -- {region id: bytes | size} of one slice's core. A
-  SpikeSourceArray spike at time t ms is sent in tick round(t) (the timestep is
-  1 ms) and reaches its targets ``delay`` ticks later.
+  SpikeSourceArray spike at time t ms is sent in tick round(t / dt) and reaches its
+  targets ``delay`` ticks later.
 """
+
+import numpy as np
 
 from spinn_emu.protocol import regions as L
 from spinn_emu.protocol.live_io import InjectorConfig
@@ -38,15 +40,21 @@ def neuron_parameters(pop, rng):
         r = values(pop.rate, n, rng, f"{where}: rate")
         if r.min() < 0:
             raise NetworkError(f"{where}: negative rate {r.min():g} Hz")
-        return {"rate": r}
+        start = values(pop.start, n, rng, f"{where}: start")
+        dur = (np.full(n, np.inf) if pop.duration is None
+               else values(pop.duration, n, rng, f"{where}: duration"))
+        if start.min() < 0 or dur.min() < 0:
+            raise NetworkError(f"{where}: negative start or duration")
+        return {"rate": r, "start": start, "duration": dur}
     return {}
 
 
 def slice_regions(s, key, params, blocks, shifts, *, run_ticks=0, pacing=None,
-                  time_scale_factor=1, seed=1):
+                  time_scale_factor=1, seed=1, dt_ms=1.0, flags=0):
+    """``dt_ms``: the time step; ``flags``: the SYSTEM region's (FLAG_RECORDING_PER_RUN)."""
     (base, _mask, colour) = key
     pop = s.pop
-    period = 1000 * time_scale_factor
+    period = int(round(dt_ms * 1000)) * time_scale_factor
     if pop.model in NEURON_MODELS:
         neurons = [{k: float(v[i]) for k, v in params.items()} for i in range(s.lo, s.hi)]
         record, ids = [], {}
@@ -61,28 +69,35 @@ def slice_regions(s, key, params, blocks, shifts, *, run_ticks=0, pacing=None,
             run_ticks=run_ticks, pacing=pacing, timer_period_us=period,
             time_scale_factor=time_scale_factor, n_colour_bits=colour,
             synaptic_data=synaptic_data(blocks) if blocks else None, record_ids=ids,
-            incoming_spike_buffer_size=pop.incoming_spike_buffer_size)
+            incoming_spike_buffer_size=pop.incoming_spike_buffer_size, dt_ms=dt_ms,
+            flags=flags)
     if pop.model == "poisson":
         # live rates: a change is an MC packet with payload from the control injector,
         # key = its base + source id; the core takes id = key & mask - first id
-        return poisson_regions(params["rate"][s.lo:s.hi].tolist(), base_key=base,
+        sl = slice(s.lo, s.hi)
+        return poisson_regions(params["rate"][sl].tolist(), base_key=base,
                                seed=seed * 1000 + s.index, run_ticks=run_ticks,
                                pacing=pacing, timer_period_us=period, n_colour_bits=colour,
                                set_rate_mask=RATE_ID_MASK if pop.live_rates else 0,
-                               first_source_id=s.lo, max_rate=pop.max_rate)
+                               first_source_id=s.lo, max_rate=pop.max_rate,
+                               starts=params["start"][sl].tolist(),
+                               durations=params["duration"][sl].tolist(), dt_ms=dt_ms,
+                               time_scale_factor=time_scale_factor, flags=flags)
     if pop.model == "injector":
         return {0: L.build_system_region("injector", period, time_scale_factor, 0,
-                                         L.PACING_REAL_TIME if pacing is None else pacing),
+                                         L.PACING_REAL_TIME if pacing is None else pacing,
+                                         flags),
                 1: InjectorConfig(prefix=base, prefix_type=1).build(), 4: 64}
     if pop.model == "array":
-        pairs = [(int(round(t)), i - s.lo) for i in range(s.lo, s.hi)
+        pairs = [(int(round(t / dt_ms)), i - s.lo) for i in range(s.lo, s.hi)
                  for t in pop.spike_times[i]]
         if any(t < 0 for t, _ in pairs):
             raise NetworkError(f"population {pop.label}: a spike time is negative")
         keys = [base | (i << colour) for i in range(s.n)]
         R = L.SpikeArrayRegion
         return {R.SYSTEM: L.build_system_region("array", period, time_scale_factor, run_ticks,
-                                                L.PACING_REAL_TIME if pacing is None else pacing),
+                                                L.PACING_REAL_TIME if pacing is None else pacing,
+                                                flags),
                 R.SPIKE_ARRAY_PARAMS: L.build_spike_array_params(keys, pairs, colour),
                 R.PROVENANCE: L.SPIKE_ARRAY_PROVENANCE_SIZE}
     raise NetworkError(f"population {pop.label}: model {pop.model!r} has no kernel on the "

@@ -16,7 +16,8 @@ import numpy as np
 
 from spinn_emu.protocol import regions as L
 from host_tools.mapping import rules
-from host_tools.network import WEIGHT_SCALE, Distribution, FromList, NetworkError, values
+from host_tools.network import (WEIGHT_SCALE, Distribution, FromArrays, FromList,
+                               NetworkError, values)
 
 MAX_DELAY_TICKS = 16             # the ring buffer's delay slots (no delay extensions)
 LOG_N_NEURONS, LOG_N_TYPES, LOG_MAX_DELAY = 8, 1, 4
@@ -30,7 +31,7 @@ def connections(network, proj, rng):
     i, j = proj.connector.connect(pre.size, post.size, rng, pre is post)
     n = len(i)
     w = d = None
-    if isinstance(proj.connector, FromList):
+    if isinstance(proj.connector, (FromList, FromArrays)):
         w, d = proj.connector.weights_delays()
     if w is None:
         w = values(proj.weight, n, rng, f"projection {proj.name}: weight")
@@ -50,14 +51,14 @@ def connections(network, proj, rng):
     return i, j, w, ticks
 
 
-def spikes_per_tick(pop):
+def spikes_per_tick(pop, dt_ms=1.0):
     """The most spikes one source of ``pop`` sends in a tick (the shift rule's rate)."""
     if pop.model == "poisson":
         rate = pop.rate
         top = (max(rate.params.get("high", rate.params.get("mu", 0.0)), 0.0)
                if isinstance(rate, Distribution) else float(np.max(rate)))
         top = max(top, pop.max_rate or 0.0)
-        return rules.poisson_max_spikes_per_tick(top)
+        return rules.poisson_max_spikes_per_tick(top, dt_ms)
     return 1
 
 
@@ -71,7 +72,8 @@ def ring_buffer_shifts(network, conns):
         post = network.population(pr.post)
         fan_in = int(np.bincount(j, minlength=post.size).max())
         t = INH if pr.receptor == "inhibitory" else EXC
-        bound[pr.post][t] += (spikes_per_tick(network.population(pr.pre)) * w.max() * fan_in
+        bound[pr.post][t] += (spikes_per_tick(network.population(pr.pre), network.timestep_ms)
+                              * w.max() * fan_in
                               * WEIGHT_SCALE.get(post.model, 1.0))
     return {lab: tuple(rules.ring_buffer_shift(b) for b in v) for lab, v in bound.items()}
 

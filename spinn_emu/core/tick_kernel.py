@@ -123,7 +123,8 @@ class TickKernel:
 
     def load_system_region(self, rid=0):
         from spinn_emu.protocol.regions import PACING_FAST, parse_system_region
-        from spinn_emu.protocol.regions.system import parse_fec_system_region
+        from spinn_emu.protocol.regions.system import (FLAG_RECORDING_PER_RUN,
+                                                       parse_fec_system_region)
         binary = getattr(self.core, "binary", None)
         if binary:      # a real FEC binary's header (docs/spynnaker.md)
             cfg = self.parse_region(rid, lambda raw: parse_fec_system_region(raw, binary))
@@ -133,6 +134,7 @@ class TickKernel:
         self.time_scale_factor = cfg.time_scale_factor
         self.run_ticks = cfg.run_ticks or None
         self.fast = cfg.pacing == PACING_FAST
+        self.recording_per_run = bool(binary) or bool(cfg.flags & FLAG_RECORDING_PER_RUN)
         return cfg
 
     def check_output(self, addr, n, what):

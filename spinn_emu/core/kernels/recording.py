@@ -237,10 +237,11 @@ class RecordingKernel(TickKernel):
 
     def run_started(self):
         """A run begins. An FEC binary's host extracts each run's records after it, so
-        the channels start empty (ours keep every run's records until the host reads
-        them, docs/regions.md)."""
+        the channels start empty; so do ours when the SYSTEM region's flags ask for it
+        (FLAG_RECORDING_PER_RUN); otherwise they keep every run's records until the host
+        reads them (docs/regions.md)."""
         rec = getattr(self, "recording", None)
-        if rec is not None and getattr(self.core, "binary", None):
+        if rec is not None and getattr(self, "recording_per_run", False):
             rec.reset()
 
     def pause(self, t):

@@ -30,6 +30,12 @@ SystemStruct = Struct(
     "pacing" / Int32ul,                     # 20 0 real time, 1 as fast as possible
 )
 SYSTEM_REGION_SIZE = SystemStruct.sizeof()   #: 24 bytes
+#: an optional 7th word of flags (a 24-byte region has none)
+SYSTEM_FLAGS_OFFSET = SYSTEM_REGION_SIZE
+#: flag: the recording channels start empty at every run, as FEC's ``recording_reset`` at
+#: resume (the host extracts each run's records after it; host_tools.pynn does)
+FLAG_RECORDING_PER_RUN = 1 << 0
+SYSTEM_FLAGS = FLAG_RECORDING_PER_RUN
 
 
 def application_magic(kernel: str) -> int:
@@ -46,6 +52,7 @@ class SystemConfig:
     time_scale_factor: int
     run_ticks: int
     pacing: int
+    flags: int = 0
 
     @property
     def dt_us(self) -> float:
@@ -79,8 +86,10 @@ def parse_fec_system_region(raw, binary: str) -> SystemConfig:
 
 
 def build_system_region(kernel: str, timer_period_us: int = 1000, time_scale_factor: int = 1,
-                        run_ticks: int = 0, pacing: int = PACING_REAL_TIME) -> bytes:
-    """The SYSTEM region for ``kernel`` ("lif", "izk", "poisson").
+                        run_ticks: int = 0, pacing: int = PACING_REAL_TIME,
+                        flags: int = 0) -> bytes:
+    """The SYSTEM region for ``kernel`` ("lif", "izk", "poisson"); with ``flags``
+    (:data:`FLAG_RECORDING_PER_RUN`) a 7th word carries them.
 
     ``timer_period_us`` is FEC's hardware timer period, i.e. the simulation time step in
     µs already multiplied by ``time_scale_factor`` (wall-clock µs per tick in real time).
@@ -89,10 +98,13 @@ def build_system_region(kernel: str, timer_period_us: int = 1000, time_scale_fac
         raise ProtocolError("timer_period_us and time_scale_factor must be >= 1")
     if pacing not in (PACING_REAL_TIME, PACING_FAST):
         raise ProtocolError(f"pacing {pacing} is neither 0 (real time) nor 1 (fast)")
-    return SystemStruct.build(dict(
+    if flags & ~SYSTEM_FLAGS:
+        raise ProtocolError(f"system flags 0x{flags:x}: only 0x{SYSTEM_FLAGS:x} are defined")
+    raw = SystemStruct.build(dict(
         application_magic_number=application_magic(kernel), timer_period_us=timer_period_us,
         control_sdp_port=RUNNING_COMMAND_SDP_PORT, time_scale_factor=time_scale_factor,
         run_ticks=run_ticks, pacing=pacing))
+    return raw + flags.to_bytes(4, "little") if flags else raw
 
 
 def parse_system_region(raw, kernel: str | None = None) -> SystemConfig:
@@ -110,5 +122,9 @@ def parse_system_region(raw, kernel: str | None = None) -> SystemConfig:
         raise ProtocolError("system region: time_scale_factor 0")
     if s.pacing not in (PACING_REAL_TIME, PACING_FAST):
         raise ProtocolError(f"system region: pacing {s.pacing} is neither 0 nor 1")
+    flags = (int.from_bytes(raw[SYSTEM_FLAGS_OFFSET:SYSTEM_FLAGS_OFFSET + 4], "little")
+             if len(raw) >= SYSTEM_FLAGS_OFFSET + 4 else 0)
+    if flags & ~SYSTEM_FLAGS:
+        raise ProtocolError(f"system region: flags 0x{flags:x} (defined: 0x{SYSTEM_FLAGS:x})")
     return SystemConfig(s.application_magic_number, s.timer_period_us, s.control_sdp_port,
-                        s.time_scale_factor, s.run_ticks, s.pacing)
+                        s.time_scale_factor, s.run_ticks, s.pacing, flags)

@@ -111,6 +111,20 @@ def test_system_region_golden_and_round_trip():
         L.parse_system_region(raw[:12])
     with pytest.raises(ProtocolError, match="pacing 7"):
         L.parse_system_region(words(magic, 1000, 1, 1, 0, 7))
+    assert s.flags == 0
+
+
+def test_system_region_flags_word():
+    """The optional 7th word: FLAG_RECORDING_PER_RUN (host_tools.pynn's runs)."""
+    from spinn_emu.protocol.regions.system import FLAG_RECORDING_PER_RUN
+    magic = int(hashlib.md5(b"lif").hexdigest()[:8], 16)
+    raw = L.build_system_region("lif", flags=FLAG_RECORDING_PER_RUN)
+    assert raw == words(magic, 1000, 3, 1, 0, 0, 1)
+    assert L.parse_system_region(raw, "lif").flags == FLAG_RECORDING_PER_RUN
+    with pytest.raises(ProtocolError, match="flags 0x6"):
+        L.parse_system_region(words(magic, 1000, 3, 1, 0, 0, 6))
+    with pytest.raises(ProtocolError, match="only 0x1"):
+        L.build_system_region("lif", flags=2)
 
 
 # --- core params / synapse params -------------------------------------------------------
