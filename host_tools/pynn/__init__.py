@@ -12,7 +12,8 @@ docs/pynn.md says what each call does on the board and what is not supported.
 and ours: ``board=HOST`` (a booted or unbooted board; without it a private emulator
 starts at the first run and lives until the process exits), ``realtime`` (default:
 as fast as the board goes, real time when the network has live I/O),
-``time_scale_factor`` and ``verbose``. Other simulators' extra arguments (threads,
+``time_scale_factor``, ``seed`` (the Poisson sources' seed, default 1: the same script
+gives the same spikes) and ``verbose``. Other simulators' extra arguments (threads,
 t_flush, verbosity, ...) are accepted and ignored.
 """
 from pyNN import errors, random, space                            # noqa: F401
@@ -71,7 +72,7 @@ def setup(timestep=DEFAULT_TIMESTEP, min_delay=DEFAULT_MIN_DELAY, **extra_params
             f"max_delay {st.max_delay:g} ms: the board's synapses delay by at most "
             f"{MAX_DELAY_TICKS} time steps ({top:g} ms)")
     st.options = {k: extra_params[k] for k in ("board", "realtime", "time_scale_factor",
-                                               "verbose") if k in extra_params}
+                                               "verbose", "seed") if k in extra_params}
     return rank()
 
 

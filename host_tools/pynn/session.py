@@ -25,8 +25,10 @@ from host_tools.pynn import cells
 
 APP_ID = 31
 IDLE = 15
-#: records of every step fit when the first run maps at least this many ticks
+#: the recording channels hold this many steps at least (the first run's length, within
+#: these bounds): longer runs go in steps of that many, each step's records read after it
 MIN_MAPPED_TICKS = 1000
+MAX_MAPPED_TICKS = 5000
 POISSON_RECORD_SPACE = 1 << 20        # host_tools.loader.poisson_regions' default
 
 _private = {}                         # the private emulator: {"stack", "host"}
@@ -85,7 +87,7 @@ def _split(segs, idx):
 
 def build_network(state):
     """(Network, {Population: label}, [(Projection, host projection index, mask)])."""
-    net = nw.Network(seed=1, timestep_ms=state.dt)
+    net = nw.Network(seed=int(state.options.get("seed", 1)), timestep_ms=state.dt)
     labels = {}
     for k, pop in enumerate(state.populations):
         labels[pop] = lab = f"p{k}"
@@ -196,7 +198,7 @@ class Session:
         live = any(p.model == "injector" or p.live_output for p in net.populations)
         realtime = opts.get("realtime", live)
         tsf = opts.get("time_scale_factor") or max(1, int(round(1.0 / st.dt)))
-        self.mapped_ticks = max(ticks, MIN_MAPPED_TICKS)
+        self.mapped_ticks = min(max(ticks, MIN_MAPPED_TICKS), MAX_MAPPED_TICKS)
         try:
             m = map_network(net, machine, run_ticks=self.mapped_ticks,
                             pacing=L.PACING_REAL_TIME if realtime else L.PACING_FAST,

@@ -62,7 +62,8 @@ class State(common.control.BaseState):
         self.run_until(self.t + simtime)
 
     def run_until(self, tstop):
-        ticks = int(round((tstop - self.t) / self.dt))
+        # whole steps from the step reached, so fractions of a step never accumulate
+        ticks = int(round(tstop / self.dt)) - self.ticks_now()
         if ticks > 0:
             self._session().run(ticks)
         self.t = tstop if ticks >= 0 else self.t

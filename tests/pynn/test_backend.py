@@ -124,3 +124,45 @@ def test_thesis_reservoir_script_on_board_and_nest(tmp_path):
     assert ref["simulator"] == "pyNN.nest" and ref["exc_rate_hz"] > 1.0
     # the same network: rates of the same order (not a statistical test)
     assert 0.5 < board["exc_rate_hz"] / ref["exc_rate_hz"] < 2.0
+
+
+def test_same_script_same_spikes_and_fractional_runs(sim):
+    """No live input: the same network and seed give bit-identical spikes (here twice in
+    one process, reloaded by setup()); run() in fractions of a step never drifts."""
+    def once():
+        sim.setup(timestep=0.1, seed=7)
+        src = sim.Population(30, sim.SpikeSourcePoisson(rate=80.0))
+        cells = sim.Population(20, sim.IF_cond_exp())
+        sim.Projection(src, cells, sim.FixedProbabilityConnector(
+            0.3, rng=sim.NumpyRNG(seed=3)), sim.StaticSynapse(weight=0.02, delay=0.5))
+        cells.record("spikes")
+        for _ in range(8):
+            sim.run(12.55)                   # 125.5 steps each: 1004 in all
+        t = sim.get_current_time()
+        st = cells.get_data().segments[0].spiketrains
+        return t, [s.magnitude.tolist() for s in st]
+    t1, a = once()
+    t2, b = once()
+    assert t1 == pytest.approx(100.4) and sim.simulator.state.ticks_now() == 1004
+    assert a == b and sum(map(len, a)) > 20
+
+
+def test_izhikevich_and_conductance_recordings(sim):
+    """PyNN's Izhikevich on the izk kernel; IF_cond_exp's gsyn in µS with its units."""
+    sim.setup(timestep=1.0)
+    izk = sim.Population(3, sim.Izhikevich(i_offset=[0.0, 10.0, 20.0]))
+    izk.initialize(v=-70.0, u=-14.0)
+    izk.record(["spikes", "v"])
+    src = sim.Population(2, sim.SpikeSourceArray(spike_times=[[5.0, 6.0], [20.0]]))
+    cond = sim.Population(2, sim.IF_cond_exp())
+    sim.Projection(src, cond, sim.OneToOneConnector(), sim.StaticSynapse(weight=0.05))
+    cond.record(["gsyn_exc", "v"])
+    sim.run(100.0)
+    seg = izk.get_data().segments[0]
+    n = [len(s) for s in seg.spiketrains]
+    assert n[0] == 0 and 0 < n[1] < n[2]
+    assert seg.analogsignals[0].shape == (100, 3)
+    g = [a for a in cond.get_data().segments[0].analogsignals if a.name == "gsyn_exc"][0]
+    assert str(g.units.dimensionality) == "uS"
+    gm = g.magnitude
+    assert gm[:6].max() == 0.0 and 0.04 < gm[:, 0].max() < 0.11 and gm[:20, 1].max() == 0.0
