@@ -44,7 +44,8 @@ def _die_with_parent():
 
 
 @contextlib.contextmanager
-def private_emulator(host=None, booted=False, progress=print, workers=None, on_line=None):
+def private_emulator(host=None, booted=False, progress=print, workers=None, on_line=None,
+                     threads=None):
     """Run ``spinn_emu boot`` for the duration of the block; yield its address
     (``host``, or the first free loopback address from 127.0.0.2). ``on_line``
     gets each line the board prints after it started."""
@@ -54,6 +55,8 @@ def private_emulator(host=None, booted=False, progress=print, workers=None, on_l
         cmd.append("--booted")
     if workers:
         cmd += ["--workers", str(workers)]
+    if threads:
+        cmd += ["--threads", str(threads)]
     progress(f"starting a private emulated SpiNN-3 on {host} ...")
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             preexec_fn=_die_with_parent)

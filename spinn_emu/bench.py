@@ -152,14 +152,15 @@ def run_once(conn, machine, app_id, ticks):
     return wall, n_spikes, n_spikes / n_neurons / (ticks / 1000)
 
 
-def bench_emulator(workers, repeats, seconds, phases=False):
-    from spinn_emu.supervisor import default_workers
-    label = f"spinn_emu --workers {workers or default_workers()}" + (" (default)" if not workers
-                                                                     else "")
+def bench_emulator(workers, repeats, seconds, phases=False, threads=None):
+    from spinn_emu.supervisor import default_threads, default_workers
+    n_workers = workers or default_workers()
+    label = (f"spinn_emu --workers {n_workers} --threads {threads or default_threads(n_workers)}"
+             + (" (default)" if not workers and not threads else ""))
     ticks = int(round(1000 * seconds))
     walls, rates, spikes = [], [], set()
     lines = []
-    with private_emulator(progress=say, workers=workers,
+    with private_emulator(progress=say, workers=workers, threads=threads,
                           on_line=lines.append if phases else None) as host:
         pids = _board_pids(host)
         boot_s, ready_s = _boot_time(host)
@@ -179,7 +180,8 @@ def bench_emulator(workers, repeats, seconds, phases=False):
     return dict(config=label, per_bio_s=walls, rate_hz=statistics.median(rates),
                 build_s=None, boot_s=boot_s, ready_after_last_packet_s=ready_s,
                 peak_rss_mb=rss.peak, spikes=sorted(spikes),
-                command=f"spinn_emu boot{f' --workers {workers}' if workers else ''} + "
+                command=f"spinn_emu boot{f' --workers {workers}' if workers else ''}"
+                        f"{f' --threads {threads}' if threads else ''} + "
                         f"host_tools.mapping, {ticks} ticks, fast pacing")
 
 
@@ -246,7 +248,7 @@ def _booted(host):
             pass
 
 
-def bench_real_time(seconds, rate_events, phases=False):
+def bench_real_time(seconds, rate_events, phases=False, threads=None):
     """The reservoir paced in real time for ``seconds`` with live input (raw EIEIO from a
     plain socket to a reverse IP tag of the injector) and live output (the gatherer's
     EIEIO through a stripping IP tag), beside an independent probe process counting
@@ -260,7 +262,7 @@ def bench_real_time(seconds, rate_events, phases=False):
     # the board's debug report says when its overruns were (matched to the probe's gaps)
     debug = os.environ.get("SPINN_EMU_DEBUG")
     os.environ["SPINN_EMU_DEBUG"] = "1"
-    with private_emulator(progress=say, on_line=lines.append) as host:
+    with private_emulator(progress=say, on_line=lines.append, threads=threads) as host:
         if debug is None:
             os.environ.pop("SPINN_EMU_DEBUG")
         with _booted(host) as conn:
@@ -643,8 +645,9 @@ def main(argv=None):
     ap = OneLineParser(prog="python -m spinn_emu.bench", description=__doc__)
     ap.add_argument("--seconds", type=float, default=2.0, help="biological seconds per run")
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--workers", default="default,2,4",
-                    help="comma-separated worker counts for the emulator ('default' or N)")
+    ap.add_argument("--workers", default="default,1x1,2,4",
+                    help="comma-separated emulator configurations: 'default', N (workers) "
+                         "or NxT (N workers of T threads)")
     ap.add_argument("--ref-python", metavar="PYTHON",
                     help="interpreter with nest-simulator 3.10 and brian2 2.9 (make bench's "
                          ".venv-bench); without it only the emulator is measured")
@@ -665,9 +668,13 @@ def main(argv=None):
     if args.phases:
         os.environ["SPINN_EMU_DEBUG"] = "1"             # inherited by the private boards
     try:
-        configs = [None if w == "default" else int(w) for w in args.workers.split(",")]
+        configs = [(None, None) if w == "default" else
+                   tuple(int(x) for x in w.split("x")) if "x" in w else (int(w), None)
+                   for w in args.workers.split(",")]
+        if any(len(c) != 2 for c in configs):
+            raise ValueError
     except ValueError:
-        ap.error(f"--workers {args.workers!r}: expected numbers or 'default', comma-separated")
+        ap.error(f"--workers {args.workers!r}: expected 'default', N or NxT, comma-separated")
     if args.repeats < 1 or args.seconds <= 0:
         ap.error("--repeats must be >= 1 and --seconds > 0")
     try:
@@ -678,7 +685,7 @@ def main(argv=None):
         sharp_sizes = [int(v) for v in args.sharp.split(",") if v] if args.sharp != "0" else []
     except ValueError:
         ap.error(f"--sharp {args.sharp!r}: expected sizes, comma-separated, or 0")
-    rows = [bench_emulator(w, args.repeats, args.seconds, args.phases) for w in configs]
+    rows = [bench_emulator(w, args.repeats, args.seconds, args.phases, t) for w, t in configs]
     if args.ref_python:
         py = args.ref_python
         rows.append(bench_reference(py, ["nest", "--threads", "1"], args.repeats, args.seconds))

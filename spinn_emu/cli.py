@@ -3,6 +3,7 @@ import argparse
 
 from spinn_emu.cliutil import OneLineParser
 import ipaddress
+import os
 import sys
 
 from spinn_emu import consts as C
@@ -30,13 +31,17 @@ def cmd_boot(args):
     if args.workers is not None and not 1 <= args.workers <= machine.n_chips:
         return _fail(f"--workers must be 1..{machine.n_chips} for {machine.name}, "
                      f"not {args.workers}")
+    if args.threads is not None and not 1 <= args.threads <= (os.cpu_count() or 1):
+        return _fail(f"--threads must be 1..{os.cpu_count() or 1} (this machine's CPU cores), "
+                     f"not {args.threads}")
     if args.pcap:
         try:
             open(args.pcap, "wb").close()
         except OSError as e:
             return _fail(f"cannot write --pcap {args.pcap}: {e.strerror}")
     from spinn_emu.supervisor import run_board
-    return run_board(args.host, args.booted, args.pcap, args.seed, machine, args.workers)
+    return run_board(args.host, args.booted, args.pcap, args.seed, machine, args.workers,
+                     args.threads)
 
 
 def cmd_image(args):
@@ -68,6 +73,9 @@ def main(argv=None):
     b.add_argument("--workers", type=int, metavar="N",
                    help="worker processes hosting the chips (default: one per two CPU "
                         "cores, 1..4; 4 keeps one chip per process)")
+    b.add_argument("--threads", type=int, metavar="N",
+                   help="threads per worker sharing its cores' work in each tick (default: "
+                        "the CPU cores divided among the workers, at least 1)")
     b.add_argument("--host", type=_host, default=C.DEFAULT_HOST,
                    help=f"IPv4 address to bind (default {C.DEFAULT_HOST}; loopback only "
                         "unless told otherwise)")

@@ -10,7 +10,7 @@ the same ticks in one call. No board, no sockets: what the numbers show is the
 compiled work, without the engine's Python or the process exchange
 (docs/performance.md).
 
-    python -m spinn_emu.replay DIR [--ticks N] [--repeats R]
+    python -m spinn_emu.replay DIR [--ticks N] [--repeats R] [--threads T]
     python -m spinn_emu.replay --calibrate
 
 ``--calibrate`` prints two figures docs/performance.md quotes: this machine's
@@ -33,9 +33,39 @@ from spinn_emu.core import batch as B
 from spinn_emu.router.mc import MAX_BOARD_HOPS, mc_route_chips
 
 
-def replay(cap, ticks):
+def _threads(cap, threads):
+    """(part, base, count) of the captured batch's cores on ``threads`` threads (the
+    costs from the cores' sizes in the arenas: see :func:`_costs`)."""
+    cfg = cap["cfg"]
+    part = B.thread_partition(_costs(cap), threads)
+    base = np.zeros(len(cfg) + 1, np.int64)
+    if threads > 1:
+        if "capacity" not in cap:
+            raise SystemExit("replay: this capture predates --threads (no packet room per "
+                             "core): capture it again")
+        base[1:] = np.cumsum(cap["capacity"])
+    return part, base, np.zeros(len(cfg) + 1, np.int64)
+
+
+def _costs(cap):
+    """:func:`spinn_emu.core.batch.core_cost` of each captured core, from its fields."""
+    out = []
+    for j in range(len(cap["cfg"])):
+        d = cap["dirs"][j]
+        if cap["cfg"][j, B.B_KIND] == B.NEURON:
+            n = d[B.NF_STATE, 2]
+            out.append(4 * n + d[B.NF_ROW_WORDS, 1] // 8 + 1)
+        elif cap["cfg"][j, B.B_KIND] == B.POISSON:
+            out.append(4 * d[B.PF_KEYS, 1] + 1)
+        else:
+            out.append(1)
+    return out
+
+
+def replay(cap, ticks, threads=1):
     """One pass over ``ticks`` ticks -> per-tick seconds of (tick, route, receive)."""
     cfg, dirs = cap["cfg"], cap["dirs"]
+    part, base, count = _threads(cap, threads)
     arenas = [a.copy() for a in cap["arenas"]]
     off, tk, tm, tr = cap["table"]
     nb, local, bounds = cap["nb"], cap["local"], cap["bounds"]
@@ -47,19 +77,28 @@ def replay(cap, ticks):
     t0 = cap["tick"]
     for i in range(ticks):
         a = time.perf_counter()
-        B.batch_tick(t0 + i, cfg, dirs, *arenas, ok, op, of, start)
+        if threads > 1:
+            B.batch_tick_threads(t0 + i, cfg, dirs, part, base, count, *arenas, ok, op, of,
+                                 start)
+        else:
+            B.batch_tick(t0 + i, cfg, dirs, *arenas, ok, op, of, start)
         b = time.perf_counter()
         n = int(start[-1])
         rows, blocks, _ = mc_route_chips(ok[:n], op[:n], of[:n], start[bounds], local, nb, off,
                                          tk, tm, tr, MAX_BOARD_HOPS)
         c = time.perf_counter()
-        B.batch_receive(t0 + i, cfg, dirs, alive, rows, blocks, local, 18, *arenas)
+        if threads > 1:
+            B.batch_receive_threads(t0 + i, cfg, dirs, alive, part, rows, blocks, local, 18,
+                                    *arenas)
+        else:
+            B.batch_receive(t0 + i, cfg, dirs, alive, rows, blocks, local, 18, *arenas)
         times.append((b - a, c - b, time.perf_counter() - c))
     return times
 
 
-def replay_run(cap, ticks, per_call=8):
+def replay_run(cap, ticks, per_call=8, threads=1):
     cfg, dirs = cap["cfg"], cap["dirs"]
+    part, base, count = _threads(cap, threads)
     arenas = [a.copy() for a in cap["arenas"]]
     off, tk, tm, tr = cap["table"]
     n_out = cap["n_out"]
@@ -68,7 +107,8 @@ def replay_run(cap, ticks, per_call=8):
     counters = np.zeros((len(cap["local"]), 32), np.uint32)[:, 8:24]
     a = time.perf_counter()
     for t in range(cap["tick"], cap["tick"] + ticks, per_call):
-        B.batch_run(t, per_call, cfg, dirs, np.ones(len(cfg), np.uint8), cap["bounds"],
+        B.batch_run(t, per_call, cfg, dirs, np.ones(len(cfg), np.uint8), part, base, count,
+                    cap["bounds"],
                     cap["local"], 18, cap["nb"], off, tk, tm, tr, MAX_BOARD_HOPS, counters,
                     ok, op, of, start, *arenas)
     return (time.perf_counter() - a) / ticks
@@ -123,6 +163,8 @@ def main(argv=None):
                     help="time a fixed numba loop and numba's per-call argument cost")
     ap.add_argument("--ticks", type=int, default=2000)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--threads", type=int, default=1,
+                    help="threads sharing the cores' work (as spinn_emu boot --threads)")
     args = ap.parse_args(argv)
     if args.calibrate:
         adds, lists, arrays = calibrate()
@@ -138,13 +180,16 @@ def main(argv=None):
     for f in files:
         with open(f, "rb") as fh:
             cap = pickle.load(fh)
-        replay(cap, 20)                                  # load the compiled code
+        if args.threads > 1:
+            B.set_threads(args.threads)
+        replay(cap, 20, args.threads)                    # load the compiled code
         med = []
         for _ in range(args.repeats):
-            ts = replay(cap, args.ticks)
+            ts = replay(cap, args.ticks, args.threads)
             med.append([statistics.median(x[k] for x in ts) for k in range(3)])
         tick, route, rx = (1e6 * statistics.median(m[k] for m in med) for k in range(3))
-        run = 1e6 * statistics.median(replay_run(cap, args.ticks) for _ in range(args.repeats))
+        run = 1e6 * statistics.median(replay_run(cap, args.ticks, threads=args.threads)
+                                      for _ in range(args.repeats))
         print(f"{os.path.basename(f)}: {len(cap['cfg'])} cores on {len(cap['local'])} chips; "
               f"per tick (median): batch_tick {tick:.1f} us, route {route:.1f} us, "
               f"batch_receive {rx:.1f} us; batch_run {run:.1f} us per tick")

@@ -46,6 +46,13 @@ def default_workers():
     return max(1, min(4, (os.cpu_count() or 2) // 2))
 
 
+def default_threads(workers):
+    """Threads per worker: the CPU cores shared among the workers. A worker's threads
+    share its cores' compiled work in each tick (spinn_emu/core/batch.py); they spin
+    only briefly when idle, so the host program still gets the CPU between ticks."""
+    return max(1, (os.cpu_count() or 1) // max(1, workers))
+
+
 def place(machine, workers):
     """{chip: worker}: contiguous runs of the chips in index order."""
     n = machine.n_chips
@@ -80,10 +87,12 @@ def _read_status(fd, n, timeout):
     return lines
 
 
-def run_board(host=C.DEFAULT_HOST, booted=False, pcap=None, seed=0, machine=None, workers=None):
+def run_board(host=C.DEFAULT_HOST, booted=False, pcap=None, seed=0, machine=None, workers=None,
+              threads=None):
     machine = machine or Machine.spinn3()
     placement = place(machine, workers or default_workers())
     n_workers = max(placement.values()) + 1
+    threads = threads or default_threads(n_workers)
     hosted = {w: [c for c in machine.chips if placement[c] == w] for w in range(n_workers)}
     board_ns = f"spinn_emu-{os.getpid()}-{secrets.token_hex(4)}"
     ctx = multiprocessing.get_context("fork")
@@ -101,7 +110,7 @@ def run_board(host=C.DEFAULT_HOST, booted=False, pcap=None, seed=0, machine=None
         for w in range(n_workers):
             cfg = WorkerConfig(machine, board_ns, w, placement, host, booted,
                                pcap if machine.eth_chip in hosted[w] else None, seed, wfd,
-                               heartbeat)
+                               heartbeat, threads)
             heartbeat[w] = time.monotonic() + START_TIMEOUT
             p = ctx.Process(target=run_worker, args=(cfg, me), name=f"worker{w}")
             p.start()
@@ -110,7 +119,8 @@ def run_board(host=C.DEFAULT_HOST, booted=False, pcap=None, seed=0, machine=None
         wfd = -1
         _read_status(rfd, n_workers, START_TIMEOUT)
         _say(f"{machine.name} board listening on {host} (boot UDP {C.BOOT_PORT}, SCP UDP "
-             f"{C.SCP_PORT}), {machine.n_chips} chips on {n_workers} workers, "
+             f"{C.SCP_PORT}), {machine.n_chips} chips on {n_workers} workers ({threads} "
+             f"thread{'s' if threads > 1 else ''} each), "
              f"{'booted' if booted else 'waiting for a boot image'}")
         for w, p in procs.items():
             _say(f"worker {w} (pid {p.pid}): chips {_chip_names(hosted[w])}")

@@ -756,6 +756,7 @@ class TickEngine:
         with open(path, "wb") as f:
             pickle.dump({"tick": self.tick, "cfg": b.cfg, "dirs": b.dirs,
                          "arenas": [a.copy() for a in b.arenas], "n_out": b.out_keys.size,
+                         "capacity": list(b.capacity),
                          "table": self._board_table(), "nb": self._board_links(),
                          "local": self._local_arr, "bounds": plan.bounds_arr}, f)
 

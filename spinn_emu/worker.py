@@ -44,6 +44,7 @@ class WorkerConfig:
     seed: int = 0
     ready_fd: int = -1          # pipe end the status line goes to
     heartbeat: object = None    # shared doubles, one per worker: this loop's last turn
+    threads: int = 1            # threads sharing the compiled cores' work (core/batch.py)
 
 
 class Worker:
@@ -213,6 +214,8 @@ def run_worker(cfg: WorkerConfig, parent=None):
     signal.signal(signal.SIGTERM, stop)
     logging.basicConfig(level=logging.DEBUG if os.environ.get("SPINN_EMU_DEBUG") else logging.INFO,
                         format="spinn_emu: %(message)s")
+    from spinn_emu.core.batch import set_threads
+    set_threads(cfg.threads)
     try:
         worker = Worker(cfg)
     except OSError as e:

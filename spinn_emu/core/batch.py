@@ -28,8 +28,11 @@ batch core is left for Python at the end of a tick. Kernels with Python per-tick
 work (live I/O) stay outside, with the ``tick``/``receive``/``end_tick``
 interface of :mod:`spinn_emu.core.tick_kernel`.
 """
+import logging
+import os
+
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from spinn_emu.router.mc import FLAG_SHIFT, mc_chip_order, mc_route_chips
 
@@ -50,6 +53,7 @@ N_B = 4
 #: the arenas, by dtype, in the order the compiled calls take them
 ARENA_DTYPES = (np.int32, np.uint32, np.uint16, np.uint8, np.int64, np.uint64)
 _ARENA = {np.dtype(d): i for i, d in enumerate(ARENA_DTYPES)}
+log = logging.getLogger("spinn_emu.batch")
 MAX_FIELDS = max(len(nc.NeuronCore.batch_fields), len(pc.PoissonSourceCore.batch_fields),
                  len(sa.SpikeSourceArrayCore.batch_fields))
 
@@ -111,7 +115,7 @@ class CoreBatch:
     engine's order) on the worker's ``chips`` (chip indices, in order), with
     ``n_cores`` cores per chip."""
 
-    def __init__(self, cores, chips, n_cores):
+    def __init__(self, cores, chips, n_cores, threads=None):
         self.n_cores = n_cores
         self.cores = cores
         self.kernels = [c.kernel for c in cores]
@@ -121,13 +125,15 @@ class CoreBatch:
         sizes = [0] * len(ARENA_DTYPES)
         fields = []
         n_out = 0
+        self.capacity = []
         for j, (c, k) in enumerate(zip(cores, self.kernels)):
             row = self.cfg[j]
             row[B_KIND] = batch_kind(k)
             row[B_TIME_BASE] = c.time_base or 0     # None before its first run: see set_time_bases
             row[B_CHIP] = slot[c.chip.index]
             row[B_P] = c.p
-            n_out += k.n if row[B_KIND] == POISSON else k.send_buf.size
+            self.capacity.append(k.n if row[B_KIND] == POISSON else k.send_buf.size)
+            n_out += self.capacity[-1]
             for f, path in enumerate(k.batch_fields):
                 a = _get(k, path)
                 if not a.flags.c_contiguous or a.ndim > 2:
@@ -150,6 +156,13 @@ class CoreBatch:
         self.out_flags = np.zeros(n_out + 1, np.uint8)
         self.start = np.zeros(len(cores) + 1, np.int64)
         self.alive = np.ones(len(cores), np.uint8)
+        # each core's own room in out_* (for threads) and what it sent
+        self.base = np.zeros(len(cores) + 1, np.int64)
+        self.count = np.zeros(len(cores) + 1, np.int64)
+        self.base[1:] = np.cumsum(self.capacity)[:len(cores)] if cores else 0
+        threads = _threads if threads is None else max(1, int(threads))
+        self.threads = threads if len(cores) > 1 else 1
+        self.part = thread_partition([core_cost(k) for k in self.kernels], self.threads)
 
     def set_time_bases(self):
         """Take each core's time base (the board tick of its local tick 0, fixed when
@@ -159,15 +172,19 @@ class CoreBatch:
 
     def tick(self, t):
         """Every core's timer callback at board tick ``t``; core ``j``'s packets are
-        ``out_*[start[j]:start[j + 1]]``."""
+        ``out_*[start[j]:start[j + 1]]``. This and :meth:`receive` (the engine's
+        tick-at-a-time path: paced ticks, several workers) run on the caller's thread
+        only: measured in real time with live I/O on 2 cores, sharing them (even only
+        the heavy ticks' spike processing) gave 2-3x the overruns, the threads' waits
+        and wake-ups taking CPU the live I/O client needs (docs/performance.md)."""
         batch_tick(t, self.cfg, self.dirs, *self.arenas, self.out_keys, self.out_payloads,
                    self.out_flags, self.start)
 
     def run(self, t0, n_ticks, bounds, chips, nb, tab_off, tab_key, tab_mask, tab_route,
             max_hops, counters):
         """:func:`batch_run`: ``n_ticks`` whole ticks of a worker alone on the board."""
-        batch_run(t0, n_ticks, self.cfg, self.dirs, self.alive, bounds, chips, self.n_cores,
-                  nb, tab_off, tab_key, tab_mask, tab_route, max_hops, counters,
+        batch_run(t0, n_ticks, self.cfg, self.dirs, self.alive, self.part, self.base,
+                  self.count, bounds, chips, self.n_cores, nb, tab_off, tab_key, tab_mask, tab_route, max_hops, counters,
                   self.out_keys, self.out_payloads, self.out_flags, self.start, *self.arenas)
 
     def receive(self, t, rows, blocks, chips):
@@ -219,41 +236,77 @@ def _poisson_tick(t, d, u32, u8, i64, u64, out_keys, out_payloads, out_flags, po
 
 
 @njit(cache=True)
+def _core_tick(j, t, cfg, dirs, i32, u32, u16, u8, i64, u64, out_keys, out_payloads,
+               out_flags, pos):
+    """Batch core ``j``'s timer callback at board tick ``t``, its packets written from
+    ``out_*[pos]`` on. Returns the new ``pos``."""
+    tl = t - cfg[j, B_TIME_BASE]
+    d = dirs[j]
+    a = pos
+    if cfg[j, B_KIND] == NEURON:
+        pos = _neuron_tick(tl, d, i32, u32, u16, u8, i64, out_keys, pos)
+    elif cfg[j, B_KIND] == POISSON:
+        return _poisson_tick(tl, d, u32, u8, i64, u64, out_keys, out_payloads, out_flags,
+                             pos)
+    else:
+        pos = sa.spike_array_tick(tl, _v1(i64, d, AF_SC), _v1(u32, d, AF_TICKS),
+                                  _v1(u32, d, AF_SOURCES), _v1(u32, d, AF_KEYS),
+                                  _v1(i64, d, AF_TK), out_keys, pos)
+    for q in range(a, pos):
+        out_payloads[q] = 0
+        out_flags[q] = 0
+    return pos
+
+
+@njit(cache=True)
 def batch_tick(t, cfg, dirs, i32, u32, u16, u8, i64, u64, out_keys, out_payloads,
                out_flags, start):
     """Every batch core's timer callback at board tick ``t`` (see the module doc)."""
     pos = 0
     for j in range(cfg.shape[0]):
         start[j] = pos
-        tl = t - cfg[j, B_TIME_BASE]
-        d = dirs[j]
-        if cfg[j, B_KIND] == NEURON:
-            a = pos
-            pos = _neuron_tick(tl, d, i32, u32, u16, u8, i64, out_keys, pos)
-            for q in range(a, pos):
-                out_payloads[q] = 0
-                out_flags[q] = 0
-        elif cfg[j, B_KIND] == POISSON:
-            pos = _poisson_tick(tl, d, u32, u8, i64, u64, out_keys, out_payloads, out_flags,
-                                pos)
-        else:
-            a = pos
-            pos = sa.spike_array_tick(tl, _v1(i64, d, AF_SC), _v1(u32, d, AF_TICKS),
-                                      _v1(u32, d, AF_SOURCES), _v1(u32, d, AF_KEYS),
-                                      _v1(i64, d, AF_TK), out_keys, pos)
-            for q in range(a, pos):
-                out_payloads[q] = 0
-                out_flags[q] = 0
+        pos = _core_tick(j, t, cfg, dirs, i32, u32, u16, u8, i64, u64, out_keys,
+                         out_payloads, out_flags, pos)
     start[cfg.shape[0]] = pos
 
 
+@njit(cache=True, parallel=True)
+def batch_tick_threads(t, cfg, dirs, part, base, count, i32, u32, u16, u8, i64, u64,
+                       out_keys, out_payloads, out_flags, start):
+    """:func:`batch_tick` on the worker's threads: thread ``h`` runs the cores
+    ``part[part[h]:part[h + 1]]`` (see :func:`thread_partition`), core ``j`` writing its
+    packets from ``base[j]`` on (its own room in ``out_*``); then they are closed up in
+    core order, so the result is :func:`batch_tick`'s to the bit."""
+    n_threads = part[0] - 1
+    for h in prange(n_threads):
+        for q in range(part[h], part[h + 1]):
+            j = part[q]
+            count[j] = _core_tick(j, t, cfg, dirs, i32, u32, u16, u8, i64, u64, out_keys,
+                                  out_payloads, out_flags, base[j]) - base[j]
+    _close_up(base, count, out_keys, out_payloads, out_flags, start)
+
+
 @njit(cache=True)
-def batch_receive(t, cfg, dirs, alive, rows, blocks, chips, n_cores, i32, u32, u16, u8,
-                  i64, u64):
-    """Each local chip's deliveries in routing order (:func:`_chip_order`; the rows
-    and blocks of :func:`spinn_emu.router.mc.mc_route_chips`, from every source),
-    grouped per core, processed on the batch's cores that still run the kernel they
-    began the tick with (``alive``)."""
+def _close_up(base, count, out_keys, out_payloads, out_flags, start):
+    """The packets core ``j`` wrote from ``base[j]`` on (``count[j]`` of them) moved
+    together in core order, as :func:`batch_tick` writes them; ``start`` as there."""
+    pos = 0
+    n = start.shape[0] - 1
+    for j in range(n):
+        start[j] = pos
+        b = base[j]
+        if b != pos:                            # pos <= b: moving down, in order
+            for q in range(count[j]):
+                out_keys[pos + q] = out_keys[b + q]
+                out_payloads[pos + q] = out_payloads[b + q]
+                out_flags[pos + q] = out_flags[b + q]
+        pos += count[j]
+    start[n] = pos
+
+
+@njit(cache=True)
+def _group_starts(rows, blocks, chips, n_cores):
+    """(start, slot_of) of :func:`_group`: deliveries per core of each local chip."""
     n_slots = chips.shape[0]
     starts = np.zeros((n_slots, n_cores + 1), np.int64)
     slot_of = np.full(1 + max(chips.max() if n_slots else 0, 0), -1, np.int64)
@@ -278,74 +331,162 @@ def batch_receive(t, cfg, dirs, alive, rows, blocks, chips, n_cores, i32, u32, u
         for p in range(n_cores):
             starts[s, p + 1] += starts[s, p]
         total = starts[s, n_cores]
+    return starts
+
+
+@njit(cache=True)
+def _group_chip(s, rows, blocks, chips, n_cores, starts, keys, payloads, flags):
+    """Chip slot ``s``'s deliveries in routing order, into its cores' places."""
+    if starts[s, n_cores] == starts[s, 0]:
+        return
+    sel = np.empty(blocks.shape[0] + 1, np.int64)
+    order_keys = np.empty(rows.shape[0] + 1, np.int64)
+    ridx = np.empty(rows.shape[0] + 1, np.int64)
+    pos = np.empty(n_cores, np.int64)
+    n = mc_chip_order(rows, blocks, chips[s], sel, order_keys, ridx)
+    for p in range(n_cores):
+        pos[p] = starts[s, p]
+    for i in range(n):
+        r = ridx[i]
+        word = rows[r, 3]
+        flag = np.uint8((word >> FLAG_SHIFT) & 1)
+        cores = word & ((np.int64(1) << n_cores) - 1)
+        p = 0
+        while cores:
+            if cores & 1:
+                q = pos[p]
+                pos[p] = q + 1
+                keys[q] = np.uint32(rows[r, 1])
+                payloads[q] = np.uint32(rows[r, 2])
+                flags[q] = flag
+            cores >>= 1
+            p += 1
+
+
+@njit(cache=True)
+def _group(rows, blocks, chips, n_cores):
+    """Each local chip's deliveries (the rows and blocks of :func:`spinn_emu.router.mc.
+    mc_route_chips`, from every source) in routing order (:func:`mc_chip_order`),
+    grouped per core -> (keys, payloads, has_payload, start): chip slot ``s`` core
+    ``p``'s packets are ``start[s, p]:start[s, p + 1]``."""
+    starts = _group_starts(rows, blocks, chips, n_cores)
+    total = starts[chips.shape[0] - 1, n_cores] if chips.shape[0] else 0
     keys = np.empty(total, np.uint32)
     payloads = np.empty(total, np.uint32)
     flags = np.empty(total, np.uint8)
-    n_rows = rows.shape[0]
-    sel = np.empty(blocks.shape[0] + 1, np.int64)
-    order_keys = np.empty(n_rows + 1, np.int64)
-    ridx = np.empty(n_rows + 1, np.int64)
-    pos = np.empty(n_cores, np.int64)
-    for s in range(n_slots):
-        if starts[s, n_cores] == starts[s, 0]:
-            continue
-        n = mc_chip_order(rows, blocks, chips[s], sel, order_keys, ridx)
-        for p in range(n_cores):
-            pos[p] = starts[s, p]
-        for i in range(n):
-            r = ridx[i]
-            word = rows[r, 3]
-            flag = np.uint8((word >> FLAG_SHIFT) & 1)
-            cores = word & ((np.int64(1) << n_cores) - 1)
-            p = 0
-            while cores:
-                if cores & 1:
-                    q = pos[p]
-                    pos[p] = q + 1
-                    keys[q] = np.uint32(rows[r, 1])
-                    payloads[q] = np.uint32(rows[r, 2])
-                    flags[q] = flag
-                cores >>= 1
-                p += 1
-    for j in range(cfg.shape[0]):
-        if not alive[j]:
-            continue
-        s = cfg[j, B_CHIP]
-        p = cfg[j, B_P]
-        a = starts[s, p]
-        b = starts[s, p + 1]
-        if b <= a:
-            continue
-        tl = t - cfg[j, B_TIME_BASE]
-        d = dirs[j]
-        if cfg[j, B_KIND] == NEURON:
-            nc._receive(tl, keys[a:b], payloads[a:b], flags[a:b], _v2(i64, d, NF_PT),
-                        _v2(i64, d, NF_AL), _v1(i64, d, NF_ROW_OFF),
-                        _v1(u32, d, NF_ROW_WORDS), _v1(u16, d, NF_RING),
-                        _v1(i64, d, NF_CF), _v1(i64, d, NF_K))
-        elif cfg[j, B_KIND] == POISSON:
-            pc.poisson_core_receive(keys[a:b], payloads[a:b], flags[a:b],
-                                    _v1(i64, d, PF_SC), _v2(i64, d, PF_QUEUE),
-                                    _v1(i64, d, PF_PK))
+    for s in range(chips.shape[0]):
+        _group_chip(s, rows, blocks, chips, n_cores, starts, keys, payloads, flags)
+    return keys, payloads, flags, starts
+
+
+@njit(cache=True, parallel=True)
+def _group_threads(rows, blocks, chips, n_cores):
+    """:func:`_group`, the chips shared among the threads."""
+    starts = _group_starts(rows, blocks, chips, n_cores)
+    total = starts[chips.shape[0] - 1, n_cores] if chips.shape[0] else 0
+    keys = np.empty(total, np.uint32)
+    payloads = np.empty(total, np.uint32)
+    flags = np.empty(total, np.uint8)
+    for s in prange(chips.shape[0]):
+        _group_chip(s, rows, blocks, chips, n_cores, starts, keys, payloads, flags)
     return keys, payloads, flags, starts
 
 
 @njit(cache=True)
-def batch_run(t0, n_ticks, cfg, dirs, alive, bounds, chips, n_cores, nb, tab_off, tab_key,
-              tab_mask, tab_route, max_hops, counters, out_keys, out_payloads, out_flags,
-              start, i32, u32, u16, u8, i64, u64):
+def _core_receive(j, t, cfg, dirs, alive, keys, payloads, flags, starts, i32, u32, u16,
+                  u8, i64, u64):
+    """Batch core ``j``'s deliveries of the tick (if it still runs the kernel it began
+    the tick with: ``alive``)."""
+    if not alive[j]:
+        return
+    s = cfg[j, B_CHIP]
+    p = cfg[j, B_P]
+    a = starts[s, p]
+    b = starts[s, p + 1]
+    if b <= a:
+        return
+    tl = t - cfg[j, B_TIME_BASE]
+    d = dirs[j]
+    if cfg[j, B_KIND] == NEURON:
+        nc._receive(tl, keys[a:b], payloads[a:b], flags[a:b], _v2(i64, d, NF_PT),
+                    _v2(i64, d, NF_AL), _v1(i64, d, NF_ROW_OFF),
+                    _v1(u32, d, NF_ROW_WORDS), _v1(u16, d, NF_RING),
+                    _v1(i64, d, NF_CF), _v1(i64, d, NF_K))
+    elif cfg[j, B_KIND] == POISSON:
+        pc.poisson_core_receive(keys[a:b], payloads[a:b], flags[a:b],
+                                _v1(i64, d, PF_SC), _v2(i64, d, PF_QUEUE),
+                                _v1(i64, d, PF_PK))
+
+
+@njit(cache=True)
+def batch_receive(t, cfg, dirs, alive, rows, blocks, chips, n_cores, i32, u32, u16, u8,
+                  i64, u64):
+    """Each local chip's deliveries in routing order (:func:`_group`), processed on the
+    batch's cores that still run the kernel they began the tick with (``alive``).
+    Returns :func:`_group`'s grouping (for the cores outside the batch)."""
+    keys, payloads, flags, starts = _group(rows, blocks, chips, n_cores)
+    for j in range(cfg.shape[0]):
+        _core_receive(j, t, cfg, dirs, alive, keys, payloads, flags, starts, i32, u32,
+                      u16, u8, i64, u64)
+    return keys, payloads, flags, starts
+
+
+@njit(cache=True, parallel=True)
+def batch_receive_threads(t, cfg, dirs, alive, part, rows, blocks, chips, n_cores, i32,
+                          u32, u16, u8, i64, u64):
+    """:func:`batch_receive` with the cores' spike processing on the worker's threads
+    (``part``: :func:`thread_partition`). Each core takes its own deliveries in the
+    same order into its own state, so the result is the same to the bit."""
+    keys, payloads, flags, starts = _group_threads(rows, blocks, chips, n_cores)
+    n_threads = part[0] - 1
+    for h in prange(n_threads):
+        for q in range(part[h], part[h + 1]):
+            _core_receive(part[q], t, cfg, dirs, alive, keys, payloads, flags, starts, i32,
+                          u32, u16, u8, i64, u64)
+    return keys, payloads, flags, starts
+
+
+@njit(cache=True, parallel=True)
+def _receive_and_tick_threads(t, cfg, dirs, alive, part, base, count, keys, payloads, flags,
+                              starts, i32, u32, u16, u8, i64, u64, out_keys, out_payloads,
+                              out_flags):
+    """Each core's deliveries of tick ``t``, then its timer callback of tick ``t + 1``,
+    on the threads in one go (a core's two steps stay in order, and no core's tick
+    needs another's deliveries: the next route needs them all, and comes after)."""
+    n_threads = part[0] - 1
+    for h in prange(n_threads):
+        for q in range(part[h], part[h + 1]):
+            j = part[q]
+            _core_receive(j, t, cfg, dirs, alive, keys, payloads, flags, starts, i32, u32,
+                          u16, u8, i64, u64)
+            count[j] = _core_tick(j, t + 1, cfg, dirs, i32, u32, u16, u8, i64, u64,
+                                  out_keys, out_payloads, out_flags, base[j]) - base[j]
+
+
+@njit(cache=True)
+def batch_run(t0, n_ticks, cfg, dirs, alive, part, base, count, bounds, chips, n_cores, nb,
+              tab_off, tab_key, tab_mask, tab_route, max_hops, counters, out_keys,
+              out_payloads, out_flags, start, i32, u32, u16, u8, i64, u64):
     """Board ticks ``t0 .. t0 + n_ticks - 1`` of a worker alone on the board whose cores
     are all in the batch: per tick :func:`batch_tick`, the board route of the chips'
     packets (``bounds[s]:bounds[s + 1]`` are chip slot ``s``'s cores) with its
     diagnostic counts added to ``counters`` (chip slot x 16, wrapping as the 32-bit
     registers do), and :func:`batch_receive` -- what one tick of the engine does, with
-    no Python between the ticks."""
+    no Python between the ticks. With more than one thread in ``part``
+    (:func:`thread_partition`) the cores' work is shared among them, two parallel steps
+    per tick: the chips' grouping of tick t's deliveries, then each core's receive of
+    tick t followed by its timer callback of tick t + 1."""
     n_slots = chips.shape[0]
     seg = np.empty(n_slots + 1, np.int64)
+    threads = part[0] > 2
+    if threads and n_ticks > 0:
+        batch_tick_threads(t0, cfg, dirs, part, base, count, i32, u32, u16, u8, i64, u64,
+                           out_keys, out_payloads, out_flags, start)
     for k in range(n_ticks):
         t = t0 + k
-        batch_tick(t, cfg, dirs, i32, u32, u16, u8, i64, u64, out_keys, out_payloads,
-                   out_flags, start)
+        if not threads:     # (with threads, tick t ran with the deliveries of tick t - 1)
+            batch_tick(t, cfg, dirs, i32, u32, u16, u8, i64, u64, out_keys, out_payloads,
+                       out_flags, start)
         for s in range(n_slots + 1):
             seg[s] = start[bounds[s]]
         n = seg[n_slots]
@@ -358,8 +499,82 @@ def batch_run(t0, n_ticks, cfg, dirs, alive, bounds, chips, n_cores, nb, tab_off
                 if counts[c, i]:
                     counters[s, i] = np.uint32((np.int64(counters[s, i]) + counts[c, i])
                                                & 0xFFFFFFFF)
-        batch_receive(t, cfg, dirs, alive, rows, blocks, chips, n_cores, i32, u32, u16, u8,
-                      i64, u64)
+        if not threads:
+            batch_receive(t, cfg, dirs, alive, rows, blocks, chips, n_cores, i32, u32, u16,
+                          u8, i64, u64)
+        elif k == n_ticks - 1:
+            batch_receive_threads(t, cfg, dirs, alive, part, rows, blocks, chips, n_cores,
+                                  i32, u32, u16, u8, i64, u64)
+        else:
+            keys, pls, flags, starts = _group_threads(rows, blocks, chips, n_cores)
+            _receive_and_tick_threads(t, cfg, dirs, alive, part, base, count, keys, pls,
+                                      flags, starts, i32, u32, u16, u8, i64, u64, out_keys,
+                                      out_payloads, out_flags)
+            _close_up(base, count, out_keys, out_payloads, out_flags, start)
+
+
+def core_cost(kernel):
+    """A batch core's work per tick, roughly, in arbitrary units (for sharing the cores
+    among threads): its neurons or sources, and its synapses (spike processing grows
+    with them)."""
+    n = getattr(kernel, "n", 0) or 0
+    words = getattr(kernel, "row_words", None)
+    return 4 * n + (0 if words is None else int(words.size) // 8) + 1
+
+
+def thread_partition(costs, n_threads):
+    """Cores (by their ``costs``, in engine order) shared among ``n_threads`` threads,
+    each core to the least loaded thread, the costliest first -> int64 array
+    ``part``: thread ``h``'s cores are ``part[part[h]:part[h + 1]]`` (in engine order),
+    ``part[0] - 1`` is the number of threads. The sharing only decides which thread
+    does a core's work, never what the work gives."""
+    n_threads = max(1, int(n_threads))
+    load = [0] * n_threads
+    mine = [[] for _ in range(n_threads)]
+    for j in sorted(range(len(costs)), key=lambda j: (-costs[j], j)):
+        h = min(range(n_threads), key=lambda h: (load[h], h))
+        load[h] += costs[j]
+        mine[h].append(j)
+    part = [0] * (n_threads + 1)
+    body = []
+    for h in range(n_threads):
+        part[h] = n_threads + 1 + len(body)
+        body += sorted(mine[h])
+    part[n_threads] = n_threads + 1 + len(body)
+    return np.array(part + body, np.int64)
+
+
+#: threads sharing a batch's cores in this process (set_threads); 1: the caller's alone
+_threads = 1
+#: libgomp's spin before a waiting thread sleeps (iterations of its pause loop, ~0.1 ms
+#: here): long enough to bridge the gap between a tick's two parallel calls, short
+#: enough that an idle worker never keeps a core from the host program
+GOMP_SPINCOUNT = "3000"
+
+
+def set_threads(n):
+    """Use ``n`` threads for the batches of this process (a worker, once, before its
+    first batch). numba's OpenMP layer: its threads spin only briefly, then sleep (the
+    workqueue layer costs ~20 us per parallel call here). Returns the number in use:
+    1 if the layer cannot be loaded."""
+    global _threads
+    n = max(1, int(n))
+    if n > 1:
+        os.environ.setdefault("GOMP_SPINCOUNT", GOMP_SPINCOUNT)
+        import numba
+        try:
+            numba.config.THREADING_LAYER = "omp"
+            n = min(n, numba.config.NUMBA_NUM_THREADS)
+            numba.set_num_threads(n)
+        except (ValueError, ImportError, RuntimeError) as e:
+            log.warning("one thread per worker: numba's OpenMP layer is unavailable (%s)", e)
+            n = 1
+    _threads = n
+    return n
+
+
+def threads():
+    return _threads
 
 
 _warm = False
@@ -372,11 +587,13 @@ def warm_up():
     if _warm:
         return
     _warm = True
-    b = CoreBatch([], [], 18)
-    b.tick(0)
-    b.receive(0, np.zeros((0, 4), np.int64), np.zeros((0, 4), np.int64),
-              np.zeros(1, np.int64))
     z = np.zeros(1, np.uint32)
-    counters = np.zeros((2, 32), np.uint32)[:, 4:20]      # a strided view, as in a worker
-    b.run(0, 0, np.zeros(2, np.int64), np.zeros(1, np.int64), np.full((1, 6), -1, np.int64),
-          np.zeros(2, np.int64), z, z, z, 1, counters)
+    for n in sorted({1, _threads}):
+        b = CoreBatch([], [], 18)
+        b.threads, b.part = n, thread_partition([], n)
+        b.tick(0)
+        b.receive(0, np.zeros((0, 4), np.int64), np.zeros((0, 4), np.int64),
+                  np.zeros(1, np.int64))
+        counters = np.zeros((2, 32), np.uint32)[:, 4:20]      # a strided view, as in a worker
+        b.run(0, 0, np.zeros(2, np.int64), np.zeros(1, np.int64),
+              np.full((1, 6), -1, np.int64), np.zeros(2, np.int64), z, z, z, 1, counters)

@@ -38,21 +38,26 @@ def test_fast_fast_and_real_time_give_the_same_spikes(booted_board):
 
 def test_every_worker_count_gives_the_same_spikes():
     """Issue 7: the chips placed on 1, 2 or 4 worker processes (one, two or four
-    chips each, exchanging deliveries in memory or between processes), in both
-    pacings: bit-identical spikes."""
+    chips each, exchanging deliveries in memory or between processes), a worker's
+    cores on one thread or shared among two, in both pacings: bit-identical spikes."""
+    import os
     from tests.conftest import Board, new_host
+    two = str(min(2, os.cpu_count() or 1))
     runs = {}
-    for workers in (1, 2, 4):
-        b = Board(new_host(), workers=workers)
+    for workers, threads in ((1, "1"), (1, two), (2, None), (4, None)):
+        b = Board(new_host(), workers=workers,
+                  extra=("--threads", threads) if threads else ())
         try:
-            runs[workers, "fast"] = run(b.host, 73, L.PACING_FAST)
-            if workers == 2:
-                runs[workers, "real time"] = run(b.host, 74, L.PACING_REAL_TIME)
+            runs[workers, threads, "fast"] = run(b.host, 73, L.PACING_FAST)
+            if workers == 2 or threads == two:
+                runs[workers, threads, "real time"] = run(b.host, 74, L.PACING_REAL_TIME)
         finally:
             assert b.stop() == 0, b.output()
         assert f"on {workers} workers" in b.output()
+        if threads:
+            assert f"({threads} thread" in b.output()
         b.cleanup()
-    first = runs[1, "fast"]
+    first = runs[1, "1", "fast"]
     assert len(first[0]) > 100
     for key, spikes in runs.items():
         assert spikes == first, key

@@ -27,7 +27,8 @@ def test_help():
 def test_boot_help():
     p = run("boot", "--help")
     assert p.returncode == 0, p.stderr
-    for opt in ("--host", "--booted", "--pcap", "--board", "--workers", "mesh:WxH"):
+    for opt in ("--host", "--booted", "--pcap", "--board", "--workers", "--threads",
+                "mesh:WxH"):
         assert opt in p.stdout
     assert "127.0.0.2" in p.stdout            # the default (127.0.0.1 is "virtual" to spinnman)
 
@@ -90,6 +91,8 @@ def test_boot_with_an_unknown_board():
     (("--board", "mesh:3"), "mesh:WxH"),
     (("--workers", "5"), "--workers"),
     (("--workers", "0"), "--workers"),
+    (("--threads", "0"), "--threads"),
+    (("--threads", "999"), "--threads"),
     (("--board", "mesh:3x1", "--workers", "4"), "1..3"),
 ])
 def test_boot_with_a_bad_board_or_worker_count(args, names):

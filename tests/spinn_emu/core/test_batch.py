@@ -4,9 +4,9 @@ after tick, for neuron cores and Poisson sources together, with the kernels' arr
 moved into the batch's arenas (and their pinned recording with them)."""
 import numpy as np
 
-from spinn_emu.core.batch import CoreBatch
+from spinn_emu.core.batch import CoreBatch, thread_partition
 from host_tools.mapping import rules
-from spinn_emu.router.mc import FLAG_SHIFT
+from spinn_emu.router.mc import FLAG_SHIFT, MAX_BOARD_HOPS
 from tests.spinn_emu.core.kernels import test_neuron_core as NC
 from tests.spinn_emu.core.kernels import test_poisson_core as PC
 
@@ -96,3 +96,54 @@ def test_batch_equals_the_cores_run_one_by_one():
     nk2.stop()
     assert NC.channel(ncore2, nlay2, 3) == before
     assert not nk2.recording._pinned
+
+
+def test_thread_partition_shares_the_cost_and_keeps_engine_order():
+    part = thread_partition([5, 1, 4, 2, 3, 1], 2)
+    n = part[0] - 1
+    assert n == 2
+    mine = [part[part[h]:part[h + 1]].tolist() for h in range(n)]
+    assert sorted(sum(mine, [])) == list(range(6))
+    assert all(m == sorted(m) for m in mine)
+    costs = [5, 1, 4, 2, 3, 1]
+    loads = [sum(costs[j] for j in m) for m in mine]
+    assert max(loads) - min(loads) <= 1
+    one = thread_partition([3, 2], 1)
+    assert one.tolist() == [2, 4, 0, 1]
+    assert thread_partition([], 2).tolist() == [3, 3, 3]
+
+
+def _run_alone(threads, ticks=TICKS, per_call=7):
+    """batch_run over a one-chip board whose every packet goes to core 2 (the neuron
+    core); -> the arenas and the router counters after ``ticks`` ticks."""
+    src = [[(200.0, 0.0, None)], [(500.0, 0.0, None)], [(50.0, 0.0, None)]]
+    nk, _, _ = NC.make(_neuron_regions())
+    pk, _, _ = PC.make(PC.regions(src))
+    b = CoreBatch([Slot(pk, 1), Slot(nk, 2)], [0], 18, threads=threads)
+    zero = np.zeros(1, np.uint32)
+    to_core_2 = np.array([1 << (6 + 2)], np.uint32)    # one entry matching every key
+    counters = np.zeros((1, 32), np.uint32)[:, 4:20]
+    bounds = np.array([0, 2], np.int64)
+    for t in range(0, ticks, per_call):
+        b.run(t, min(per_call, ticks - t), bounds, np.zeros(1, np.int64),
+              np.full((1, 6), -1, np.int64), np.array([0, 1], np.int64), zero, zero,
+              to_core_2, MAX_BOARD_HOPS, counters)
+    return [a.copy() for a in b.arenas], counters.copy(), nk.k.copy()
+
+
+def test_threads_share_batch_run_and_give_the_same_state():
+    """batch_run on 2 threads (the grouping by chip, then each core's receive of tick t
+    and timer callback of tick t + 1 in one parallel step; the two cores on different
+    threads, each writing its packets into its own room, closed up afterwards: the
+    Poisson core sends fewer than its room holds, so the neuron core's packets move)
+    against 1: the same state, recordings and router counts, bit for bit, whatever the
+    ticks per call."""
+    assert CoreBatch([Slot(PC.make(PC.regions([[(1.0, 0.0, None)]]))[0], 1)], [0], 18,
+                     threads=2).threads == 1        # one core: nothing to share
+    a1, c1, k1 = _run_alone(1)
+    a2, c2, k2 = _run_alone(2)
+    a3, c3, _ = _run_alone(2, per_call=1)
+    assert k1[0] > 100                           # synaptic events: the network fired
+    assert np.array_equal(c1, c2) and np.array_equal(c1, c3) and c1.any()
+    for x, y, z in zip(a1, a2, a3):
+        assert np.array_equal(x, y) and np.array_equal(x, z)
