@@ -206,8 +206,11 @@ class Chip:
 
     def count_cores(self, app_id, app_mask, state):
         """Application cores (1..17) with (app & mask) == app_id in ``state``."""
-        return sum(1 for p in range(1, C.NUM_CPUS)
-                   if (self.core_app_id(p) & app_mask) == app_id and self.cpu_state(p) == state)
+        vcpu, size, sr = C.VCPU_BASE & 0x7FFF, C.VCPU_SIZE, self.mem.sysram
+        apps = sr[vcpu + size + VCPU_OFF_APP_ID:vcpu + size * C.NUM_CPUS + VCPU_OFF_APP_ID:size]
+        states = sr[vcpu + size + VCPU_OFF_CPU_STATE:
+                    vcpu + size * C.NUM_CPUS + VCPU_OFF_CPU_STATE:size]
+        return sum(1 for a, s in zip(apps, states) if s == state and (a & app_mask) == app_id)
 
     # --- timers (the worker's) ------------------------------------------------------
     def call_later(self, delay, fn, *args):

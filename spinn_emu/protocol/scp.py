@@ -29,6 +29,11 @@ ScpReplyFormat = Struct(
 )
 
 
+# the same formats compiled (about 3x faster; SCP is on every host poll)
+_ScpRequestC = ScpRequestFormat.compile()
+_ScpReplyC = ScpReplyFormat.compile()
+
+
 @dataclass(frozen=True, slots=True)
 class ScpRequest:
     cmd_rc: int
@@ -48,7 +53,7 @@ class ScpReply:
 
 
 def encode_request(req):
-    return ScpRequestFormat.build(dict(cmd_rc=req.cmd_rc, seq=req.seq, arg1=req.arg1 & 0xFFFFFFFF,
+    return _ScpRequestC.build(dict(cmd_rc=req.cmd_rc, seq=req.seq, arg1=req.arg1 & 0xFFFFFFFF,
                                        arg2=req.arg2 & 0xFFFFFFFF, arg3=req.arg3 & 0xFFFFFFFF,
                                        data=req.data))
 
@@ -61,14 +66,14 @@ def decode_request(sdp_data):
     if len(sdp_data) > SCP_HDR + SDP_BUF_SIZE:
         raise ProtocolError(f"SCP request of {len(sdp_data)} bytes exceeds "
                             f"{SCP_HDR + SDP_BUF_SIZE}")
-    c = ScpRequestFormat.parse(sdp_data)
+    c = _ScpRequestC.parse(sdp_data)
     return ScpRequest(c.cmd_rc, c.seq, c.arg1, c.arg2, c.arg3, bytes(c.data))
 
 
 def encode_reply(rep):
     if len(rep.args) > 3:
         raise ProtocolError(f"an SCP reply carries at most 3 args, not {len(rep.args)}")
-    return ScpReplyFormat.build(dict(cmd_rc=rep.rc, seq=rep.seq,
+    return _ScpReplyC.build(dict(cmd_rc=rep.rc, seq=rep.seq,
                                      args=[a & 0xFFFFFFFF for a in rep.args], data=rep.data),
                                 n_args=len(rep.args))
 
@@ -79,7 +84,7 @@ def decode_reply(sdp_data, n_args=0):
     if len(sdp_data) < need:
         raise ProtocolError(f"SCP reply of {len(sdp_data)} bytes is shorter than the "
                             f"{need} bytes of cmd_rc, seq and {n_args} args")
-    c = ScpReplyFormat.parse(sdp_data, n_args=n_args)
+    c = _ScpReplyC.parse(sdp_data, n_args=n_args)
     return ScpReply(c.cmd_rc, c.seq, tuple(c.args), bytes(c.data))
 
 

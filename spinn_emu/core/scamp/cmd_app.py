@@ -18,6 +18,10 @@ from spinn_emu.protocol.scp import split_id_op_mask
 CountRequest = Struct("req_id" / Int32ul, "app_id" / Int8ul, "app_mask" / Int8ul,
                       "state" / Int8ul, Padding(1))
 CountReply = Struct("req_id" / Int32ul, "count" / Int32ul)
+# the same definitions compiled (about 3x faster): a host polling the core count
+# (spinnman, rig, sPyNNaker every few ms) sends these between all the chips
+_CountRequestC = CountRequest.compile()
+_CountReplyC = CountReply.compile()
 COUNT_TIMEOUT = 0.2
 COPY_CHUNK = 4096
 SDRAM_SYS_SIZE = 0x40000          # the 256 KB system block at sv->sdram_sys
@@ -125,7 +129,7 @@ def board_count(chip, ctx, app_id, app_mask, state):
     rid = chip.new_id()
     others = [c for c in chip.machine.chips if c != chip.me]
     op = {"count": chip.count_cores(app_id, app_mask, state), "waiting": set()}
-    payload = CountRequest.build(dict(req_id=rid, app_id=app_id, app_mask=app_mask, state=state))
+    payload = _CountRequestC.build(dict(req_id=rid, app_id=app_id, app_mask=app_mask, state=state))
     for c in others:
         if chip.send_p2p(c, FrameKind.COUNT, payload):
             op["waiting"].add(c)
@@ -150,11 +154,12 @@ def board_count(chip, ctx, app_id, app_mask, state):
 
 def p2p_count_frame(chip, kind, src, payload):
     if kind == FrameKind.COUNT:
-        r = CountRequest.parse(payload)
+        r = _CountRequestC.parse(payload)
         n = chip.count_cores(r.app_id, r.app_mask, r.state)
-        chip.send_p2p(src, FrameKind.COUNT_REPLY, CountReply.build(dict(req_id=r.req_id, count=n)))
+        chip.send_p2p(src, FrameKind.COUNT_REPLY,
+                      _CountReplyC.build(dict(req_id=r.req_id, count=n)))
         return
-    r = CountReply.parse(payload)
+    r = _CountReplyC.parse(payload)
     op = chip.pending.get(r.req_id)
     if op is None or src not in op["waiting"]:
         return
