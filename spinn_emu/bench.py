@@ -545,8 +545,8 @@ def _machine():
 
 def report(rows, args, path, rt=None, lio=None, sharp=None, load=None):
     base = statistics.median(rows[0]["per_bio_s"])
-    cmd = (f"make bench (python -m spinn_emu.bench --repeats {args.repeats} --seconds "
-           f"{args.seconds:g} --real-time {args.real_time:g} --live-io {args.live_io} "
+    cmd = (f"make bench (python -m spinn_emu.bench --workers {args.workers} --repeats "
+           f"{args.repeats} --seconds {args.seconds:g} --real-time {args.real_time:g} --live-io {args.live_io} "
            f"--sharp {args.sharp} --sharp-seconds {args.sharp_seconds:g} "
            f"--ref-python .venv-bench/bin/python)")
     lines = [
@@ -555,7 +555,9 @@ def report(rows, args, path, rt=None, lio=None, sharp=None, load=None):
         f"The thesis reservoir (10 Poisson inputs at 50 Hz, 1600 + 400 LIF, p = 0.05, "
         f"~202 k synapses, 1 ms delays), {args.seconds:g} s biological at dt 1 ms, "
         f"{args.repeats} runs each. Wall seconds per biological second (median, min-max); "
-        f"ratio = that / the emulator with its default workers (below 1: faster than it).", "",
+        f"ratio = that / the emulator with its default workers and threads (below 1: faster "
+        f"than it); `--threads` shares a worker's cores among its threads in fast pacing "
+        f"(docs/performance.md §7).", "",
         "| configuration | wall s per bio s | min-max | ratio | mean rate (Hz) | build s |",
         "|---|---|---|---|---|---|"]
     for r in rows:
