@@ -152,6 +152,17 @@ def run_once(conn, machine, app_id, ticks):
     return wall, n_spikes, n_spikes / n_neurons / (ticks / 1000)
 
 
+def warm_cache():
+    """One short LSM run on a board of its own, not measured: numba compiles what its
+    cache lacks (a cache per state of the sources, see the Makefile) there, not in the
+    first measured board, whose peak RSS would otherwise count LLVM at work (~500 MB
+    instead of ~220 MB)."""
+    say("warm-up: one short LSM run so that numba's cache is complete (not counted)")
+    with private_emulator(progress=say, booted=True) as host:
+        with ScpConnection(host) as conn:
+            run_once(conn, discover_machine(conn), 39, 100)
+
+
 def bench_emulator(workers, repeats, seconds, phases=False, threads=None):
     from spinn_emu.supervisor import default_threads, default_workers
     n_workers = workers or default_workers()
@@ -576,7 +587,10 @@ def report(rows, args, path, rt=None, lio=None, sharp=None, load=None):
                      f"{r['ready_after_last_packet_s']:.2f} | "
                      f"{', '.join(map(str, r['spikes']))} |")
     lines += ["", "Boot: host_tools' 28-block SC&MP image sent 10 ms apart (as spinnman "
-              "paces it), then VER polled every 20 ms until it answers with real coordinates."]
+              "paces it), then VER polled every 20 ms until it answers with real coordinates. "
+              "Before the first emulator configuration, one short LSM run on a board of its "
+              "own (not counted) completes numba's cache, so that no peak RSS counts LLVM "
+              "compiling."]
     if rt:
         la = rt["lateness_ms"]
         lines += ["", f"## Real time with live I/O ({rt['seconds']:g} s)", "",
@@ -687,6 +701,7 @@ def main(argv=None):
         sharp_sizes = [int(v) for v in args.sharp.split(",") if v] if args.sharp != "0" else []
     except ValueError:
         ap.error(f"--sharp {args.sharp!r}: expected sizes, comma-separated, or 0")
+    warm_cache()
     rows = [bench_emulator(w, args.repeats, args.seconds, args.phases, t) for w, t in configs]
     if args.ref_python:
         py = args.ref_python
