@@ -305,8 +305,9 @@ def _close_up(base, count, out_keys, out_payloads, out_flags, start):
 
 
 @njit(cache=True)
-def _group_starts(rows, blocks, chips, n_cores):
-    """(start, slot_of) of :func:`_group`: deliveries per core of each local chip."""
+def _group_places(rows, blocks, chips, n_cores):
+    """The arrays :func:`_group` fills -> (keys, payloads, has_payload, start), with
+    ``start`` counted: deliveries per core of each local chip."""
     n_slots = chips.shape[0]
     starts = np.zeros((n_slots, n_cores + 1), np.int64)
     slot_of = np.full(1 + max(chips.max() if n_slots else 0, 0), -1, np.int64)
@@ -331,7 +332,8 @@ def _group_starts(rows, blocks, chips, n_cores):
         for p in range(n_cores):
             starts[s, p + 1] += starts[s, p]
         total = starts[s, n_cores]
-    return starts
+    return (np.empty(total, np.uint32), np.empty(total, np.uint32), np.empty(total, np.uint8),
+            starts)
 
 
 @njit(cache=True)
@@ -369,11 +371,7 @@ def _group(rows, blocks, chips, n_cores):
     mc_route_chips`, from every source) in routing order (:func:`mc_chip_order`),
     grouped per core -> (keys, payloads, has_payload, start): chip slot ``s`` core
     ``p``'s packets are ``start[s, p]:start[s, p + 1]``."""
-    starts = _group_starts(rows, blocks, chips, n_cores)
-    total = starts[chips.shape[0] - 1, n_cores] if chips.shape[0] else 0
-    keys = np.empty(total, np.uint32)
-    payloads = np.empty(total, np.uint32)
-    flags = np.empty(total, np.uint8)
+    keys, payloads, flags, starts = _group_places(rows, blocks, chips, n_cores)
     for s in range(chips.shape[0]):
         _group_chip(s, rows, blocks, chips, n_cores, starts, keys, payloads, flags)
     return keys, payloads, flags, starts
@@ -382,11 +380,7 @@ def _group(rows, blocks, chips, n_cores):
 @njit(cache=True, parallel=True)
 def _group_threads(rows, blocks, chips, n_cores):
     """:func:`_group`, the chips shared among the threads."""
-    starts = _group_starts(rows, blocks, chips, n_cores)
-    total = starts[chips.shape[0] - 1, n_cores] if chips.shape[0] else 0
-    keys = np.empty(total, np.uint32)
-    payloads = np.empty(total, np.uint32)
-    flags = np.empty(total, np.uint8)
+    keys, payloads, flags, starts = _group_places(rows, blocks, chips, n_cores)
     for s in prange(chips.shape[0]):
         _group_chip(s, rows, blocks, chips, n_cores, starts, keys, payloads, flags)
     return keys, payloads, flags, starts
