@@ -35,7 +35,8 @@ board's. Per tick T (chip-and-kernels §3.4, §6):
    ``--workers``.
 
 A worker alone on the board whose running cores are all in the batch runs its
-fast-paced ticks ``ALONE_TICKS`` at a time in one compiled call
+fast-paced ticks up to ``ALONE_TICKS`` at a time in one compiled call (as many as
+take about ``FAST_BURST_S``, by the last calls' time per tick)
 (:func:`spinn_emu.core.batch.batch_run`: the same four steps, no Python between
 ticks); in fast pacing, ticks that can complete at once run back to back for
 up to ``FAST_BURST_S`` before the worker's loop serves its sockets again.
@@ -98,8 +99,9 @@ KIND_TICK = 1                   # then n_a (chip, count) u32 pairs, n_b int64 bl
 KIND_TABLE = 2                  # then n_a tables: (chip, n) u32, n keys, n masks, n routes u32
 _TABLE = struct.Struct("<II")
 EARLY_MAX_S = 0.0001            # a paced tick starts at most this much before its time
-FAST_BURST_S = 0.001            # fast pacing: back-to-back ticks between loop turns
-ALONE_TICKS = 8                 # ticks per compiled call of a worker alone on the board
+FAST_BURST_S = 0.002            # fast pacing: back-to-back ticks between loop turns
+ALONE_TICKS = 64                # ticks per compiled call of a worker alone on the board,
+                                # at most (fewer if they would take over FAST_BURST_S)
 TABLE_POLL_S = 0.002            # look for a changed MC table this often between ticks
 PREPARE_DELAY_S = 0.005         # a load's cores reach SYNC0 together: prepare once after
 _WILL_RUN = (CpuState.CPU_STATE_SYNC0, CpuState.CPU_STATE_SYNC1, CpuState.CPU_STATE_RUN,
@@ -168,6 +170,7 @@ class TickEngine:
         self._frozen = False
         self._early = 0.0
         self._burst_until = 0.0       # fast pacing: run the next tick at once until then
+        self._alone_tick_s = FAST_BURST_S / 8   # wall per tick of the last batch_run calls
         self._burst_next = False
         _fine_timer_slack()
         self.overruns = 0
@@ -415,7 +418,9 @@ class TickEngine:
         if plan.py or not plan.batch.cores or plan.period != 0:
             return False
         t = self.tick
-        k = ALONE_TICKS
+        # as many ticks as take ~FAST_BURST_S (SC&MP answers between calls), by the
+        # last calls' time per tick; the Python around a call is then a small share
+        k = max(1, min(ALONE_TICKS, int(FAST_BURST_S / max(self._alone_tick_s, 1e-6))))
         if plan.first_end is not None:
             k = min(k, plan.first_end - 1 - t)
         if k <= 0:
@@ -425,7 +430,7 @@ class TickEngine:
         if _CAPTURE:
             self._capture(plan)
         off, tk, tm, tr = self._board_table()
-        tc = _clock()
+        tc, tw = _clock(), time.monotonic()
         try:
             plan.batch.run(t, k, plan.bounds_arr, self._local_arr, self._board_links(), off,
                            tk, tm, tr, MAX_BOARD_HOPS, self._counters)
@@ -433,6 +438,7 @@ class TickEngine:
             for c, kern in zip(plan.batch.cores, plan.batch.kernels):
                 c.kernel_failed(f"ticks {t}-{t + k - 1}: {e!r}", kern)
         dt = _clock() - tc
+        self._alone_tick_s += 0.25 * ((time.monotonic() - tw) / k - self._alone_tick_s)
         self.busy["tick"] += dt
         self.busy["compiled"] += dt
         self.ticks_run += k
