@@ -13,10 +13,12 @@ compiled work, without the engine's Python or the process exchange
     python -m spinn_emu.replay DIR [--ticks N] [--repeats R] [--threads T]
     python -m spinn_emu.replay --calibrate
 
-``--calibrate`` prints two figures docs/performance.md quotes: this machine's
+``--calibrate`` prints the figures docs/performance.md quotes: this machine's
 speed at the moment (a numba loop of 5,200 ring-buffer adds: compare runs made at
-different times by it) and what numba charges per call for arguments (ten numba
-typed lists of ten arrays against ten arrays).
+different times by it), what numba charges per call for arguments (ten numba
+typed lists of ten arrays against ten arrays), and what a parallel call costs on
+two threads as a worker makes them (``spinn_emu.core.batch.set_threads``): the call
+itself, and the CPU the second thread then spins away before it sleeps.
 """
 import argparse
 import glob
@@ -155,6 +157,41 @@ def calibrate(n=2000):
     return tuple(out)
 
 
+def calibrate_threads(n=2000, idle_calls=100):
+    """(us per parallel call of two trivial iterations, median of ``n``; us of the other
+    threads' CPU per call when each call is followed by 20 ms of sleep), on 2 threads
+    as a worker sets them up; (None, None) if they cannot be had."""
+    if B.set_threads(2) < 2:
+        return None, None
+    from numba import njit, prange
+
+    @njit(parallel=True)
+    def region(a):
+        for h in prange(2):
+            a[h] += 1
+
+    def others_cpu():               # s on the CPU (schedstat: ns, unlike stat's ticks)
+        tot = 0
+        for d in glob.glob(f"/proc/{os.getpid()}/task/*"):
+            if int(d.rsplit("/", 1)[1]) != os.getpid():
+                with open(d + "/schedstat") as f:
+                    tot += int(f.read().split()[0])
+        return tot / 1e9
+
+    a = np.zeros(2)
+    region(a)
+    ts = []
+    for _ in range(n):
+        t = time.perf_counter()
+        region(a)
+        ts.append(time.perf_counter() - t)
+    c0 = others_cpu()
+    for _ in range(idle_calls):
+        region(a)
+        time.sleep(0.02)
+    return 1e6 * statistics.median(ts), 1e6 * (others_cpu() - c0) / idle_calls
+
+
 def main(argv=None):
     ap = OneLineParser(prog="python -m spinn_emu.replay", description=__doc__,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -170,6 +207,10 @@ def main(argv=None):
         adds, lists, arrays = calibrate()
         print(f"5,200 ring-buffer adds: {adds:.1f} us; a call taking 10 typed lists of 10 "
               f"arrays: {lists:.1f} us, taking 10 arrays: {arrays:.2f} us")
+        call, spin = calibrate_threads()
+        if call is not None:
+            print(f"a parallel call on 2 threads: {call:.1f} us; the second thread's CPU "
+                  f"per call when the caller then idles: {spin:.0f} us")
         return 0
     if not args.dir:
         ap.error("give the SPINN_EMU_CAPTURE directory, or --calibrate")

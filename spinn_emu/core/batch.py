@@ -540,9 +540,10 @@ def thread_partition(costs, n_threads):
 
 #: threads sharing a batch's cores in this process (set_threads); 1: the caller's alone
 _threads = 1
-#: libgomp's spin before a waiting thread sleeps (iterations of its pause loop, ~0.1 ms
-#: here): long enough to bridge the gap between a tick's two parallel calls, short
-#: enough that an idle worker never keeps a core from the host program
+#: libgomp's spin before a waiting thread sleeps (iterations of its pause loop: ~55 us
+#: of CPU here, against 4.7 ms with libgomp's default; ``python -m spinn_emu.replay
+#: --calibrate``): long enough to bridge the gap between a tick's two parallel calls,
+#: short enough that an idle worker never keeps a core from the host program
 GOMP_SPINCOUNT = "3000"
 
 
