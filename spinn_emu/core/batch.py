@@ -568,10 +568,6 @@ def set_threads(n):
     return n
 
 
-def threads():
-    return _threads
-
-
 _warm = False
 
 
