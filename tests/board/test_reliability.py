@@ -220,7 +220,9 @@ def test_reset_reverse_tag_closes_its_socket(fresh_board):
     host = fresh_board.host
     eth = _chip_pids(fresh_board)[(0, 0)]
     arg1 = (3 << 28) | (1 << 16) | (33 << 8) | 6        # reverse|strip, SET, port 1 cpu 1, tag 6
-    base = 31000 + random.Random(host).randrange(0, 20000)
+    # below Linux's ephemeral range (32768-60999): a wildcard-bound client socket
+    # elsewhere on the machine can hold any port there, and binding it then fails
+    base = 20000 + random.Random(host).randrange(0, 32768 - 20000 - 1200)
     with ScpConnection(host) as conn:
         fds0 = _open_files(eth)
         for i in range(1200):
