@@ -61,7 +61,7 @@ MAX_FIELDS = max(len(nc.NeuronCore.batch_fields), len(pc.PoissonSourceCore.batch
 NF_SC, NF_PARAMS, NF_SYN, NF_STATE, NF_RING, NF_RB_SHIFTS, NF_KEYS, NF_REC = range(8)
 NF_SPIKED, NF_VAR_META, NF_VAR_IDX, NF_VAR_BUF, NF_BF_META, NF_BF_IDX = range(8, 14)
 NF_BF_BUF, NF_K, NF_TK, NF_REC_BUF, NF_REC_CB, NF_REC_META, NF_PT, NF_AL = range(14, 22)
-NF_ROW_OFF, NF_ROW_WORDS, NF_CF = range(22, 25)
+NF_ROW_OFF, NF_ROW_WORDS, NF_CF, NF_IN_BUF = range(22, 26)
 # Poisson fields (pc.PoissonSourceCore.batch_fields order)
 PF_SC, PF_SRC, PF_GLOB, PF_SEED, PF_FIRST, PF_RATE, PF_START, PF_END = range(8)
 PF_NEXT, PF_COUNTS, PF_KEYS, PF_QUEUE, PF_PK, PF_TK, PF_REC_BUF, PF_REC_CB = range(8, 16)
@@ -405,7 +405,7 @@ def _core_receive(j, t, cfg, dirs, alive, keys, payloads, flags, starts, i32, u3
         nc._receive(tl, keys[a:b], payloads[a:b], flags[a:b], _v2(i64, d, NF_PT),
                     _v2(i64, d, NF_AL), _v1(i64, d, NF_ROW_OFF),
                     _v1(u32, d, NF_ROW_WORDS), _v1(u16, d, NF_RING),
-                    _v1(i64, d, NF_CF), _v1(i64, d, NF_K))
+                    _v1(i64, d, NF_CF), _v1(i64, d, NF_K), _v2(i64, d, NF_IN_BUF))
     elif cfg[j, B_KIND] == POISSON:
         pc.poisson_core_receive(keys[a:b], payloads[a:b], flags[a:b],
                                 _v1(i64, d, PF_SC), _v2(i64, d, PF_QUEUE),

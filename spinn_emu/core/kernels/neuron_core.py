@@ -46,6 +46,7 @@ from spinn_emu.protocol.errors import ProtocolError
 from . import izk as _izk
 from . import lif as _lif
 from . import lif_cond as _lif_cond
+from .prefetch import prefetch
 from .recording import (RecordingChannels, RecordingKernel, channel_append,  # noqa: F401
                         channel_append_pair)
 
@@ -78,7 +79,8 @@ CF_DELAY_MASK = 1       # synapse_delay_mask
 CF_DMS = 2              # synapse_delay_mask_shifted
 CF_RB_MASK = 3          # ring_buffer_mask
 CF_CAPACITY = 4         # input spike buffer capacity
-N_CF = 5
+CF_PT_ORDERED = 5       # ours: the master population table is ordered (pop_table_ordered)
+N_CF = 6
 
 
 # ---------------------------------------------------------------------------
@@ -86,26 +88,37 @@ N_CF = 5
 # ---------------------------------------------------------------------------
 
 @njit(cache=True)
-def _receive(t, keys, payloads, has_payload, pt, al, row_off, row_words, ring, cf, k):
+def _receive(t, keys, payloads, has_payload, pt, al, row_off, row_words, ring, cf, k,
+             in_buf):
     """One burst of packets: input buffer (with overflow counting), then every spike.
     ``pt`` rows: the master population table's key, mask, start, count, n_colour_bits,
     core_mask, mask_shift, n_neurons; ``al`` rows: the address list's valid, base row,
-    n_rows.
+    n_rows; ``in_buf`` (4 x capacity): the input spike buffer as pass 1 leaves it
+    (each accepted packet's table entry, neuron id, colour and count).
 
     Per spike (``population_table_get_first_address`` / ``_get_next_address``): the
     binary search ``population_table_position_in_the_master_pop_array`` (no entry: an
     invalid hit), then each valid address-list item's row
     (``synapses_process_synaptic_row`` + ``process_fixed_synapses``): each weight goes
-    into slot ``(t - lateness + delay) mod D`` with uint16 saturation. Written as one
-    loop nest over 2-d indexing, with no helper taking arrays: numba increments and
-    decrements reference counts for every array a loop body binds or passes, which
-    per spike cost more than the spike itself. Allocation-free."""
+    into slot ``(t - lateness + delay) mod D`` with uint16 saturation.
+
+    Two passes, the same result as the C's one spike at a time: pass 1 fills the input
+    buffer with each accepted spike's packet, table entry, neuron id and count, and
+    prefetches its rows, so the rows' cache misses overlap; pass 2 processes the rows.
+    When the table is ordered (``CF_PT_ORDERED``: see :func:`pop_table_ordered`) the
+    binary search can only find the entry the last spike matched if the spike matches
+    it, so that entry is tried first (spikes of one source come together).
+
+    Written as loop nests over 2-d indexing, with no helper taking arrays: numba
+    increments and decrements reference counts for every array a loop body binds or
+    passes, which per spike cost more than the spike itself. Allocation-free."""
     n_pt = pt.shape[1]
     tib = cf[CF_TIB]
     dms = cf[CF_DMS]
     rb_mask = cf[CF_RB_MASK]
     delay_mask = cf[CF_DELAY_MASK]
     cap = cf[CF_CAPACITY]
+    ordered = cf[CF_PT_ORDERED] != 0
     # the counters are kept in locals and written back once: a store into ``k`` in
     # the loops would make the compiler reload every table after it (may alias)
     accepted = np.int64(0)
@@ -122,7 +135,9 @@ def _receive(t, keys, payloads, has_payload, pt, al, row_off, row_words, ring, c
     n_pre = np.int64(0)
     n_skipped = np.int64(0)
     n_sat = np.int64(0)
-    last_row = np.int64(-1)      # a new DMA chain: nothing in the row buffer yet
+    # pass 1: the input buffer
+    n_buf = np.int64(0)
+    last_pos = np.int64(-1)
     for p in range(keys.shape[0]):
         reps = np.int64(1)
         if has_payload[p] != 0:
@@ -135,40 +150,52 @@ def _receive(t, keys, payloads, has_payload, pt, al, row_off, row_words, ring, c
         accepted += take
         spike = np.int64(keys[p])
         # the master population table entry (binary search)
-        pos = np.int64(-1)
-        imin = np.int64(0)
-        imax = np.int64(n_pt)
-        while imin < imax:
-            imid = (imax + imin) >> 1
-            if (spike & pt[1, imid]) == pt[0, imid]:
-                pos = imid
-                break
-            elif pt[0, imid] < spike:
-                imin = imid + 1
-            else:
-                imax = imid
+        if ordered and last_pos >= 0 and (spike & pt[1, last_pos]) == pt[0, last_pos]:
+            pos = last_pos
+        else:
+            pos = np.int64(-1)
+            imin = np.int64(0)
+            imax = np.int64(n_pt)
+            while imin < imax:
+                imid = (imax + imin) >> 1
+                if (spike & pt[1, imid]) == pt[0, imid]:
+                    pos = imid
+                    break
+                elif pt[0, imid] < spike:
+                    imin = imid + 1
+                else:
+                    imax = imid
+            last_pos = pos
         if pos < 0:
             n_invalid += take
             continue
-        ncb = pt[4, pos]
         cm = pt[5, pos]
         sh = pt[6, pos]
         core_index = (spike >> sh) & cm
         local = spike & (~(pt[1, pos] | (cm << sh)) & 0xFFFFFFFF)
-        if ncb > 0:
-            colour_mask = (np.int64(1) << ncb) - 1
-            colour = local & colour_mask
-            nid = (local >> ncb) + core_index * pt[7, pos]
-        else:
-            colour_mask = np.int64(0)
-            colour = np.int64(0)
-            nid = local + core_index * pt[7, pos]
-        colour_delay = ((t & colour_mask) - colour) & colour_mask
+        nid = (local >> pt[4, pos]) + core_index * pt[7, pos]
+        in_buf[0, n_buf] = pos
+        in_buf[1, n_buf] = nid
+        in_buf[2, n_buf] = local & ((np.int64(1) << pt[4, pos]) - 1)     # the colour
+        in_buf[3, n_buf] = take
+        n_buf += 1
+        for j in range(pt[2, pos], pt[2, pos] + pt[3, pos]):
+            if al[0, j] and nid < al[2, j]:
+                r = al[1, j] + nid
+                prefetch(row_words, row_off[r])
+                prefetch(row_words, row_off[r + 1] - 1)
+    # pass 2: each buffered spike's rows
+    last_row = np.int64(-1)      # a new DMA chain: nothing in the row buffer yet
+    for m in range(n_buf):
+        pos = in_buf[0, m]
+        nid = in_buf[1, m]
+        colour_mask = (np.int64(1) << pt[4, pos]) - 1
+        colour_delay = ((t & colour_mask) - in_buf[2, m]) & colour_mask
         colour_delay_shifted = colour_delay << tib
         masked_time = ((t - colour_delay) & delay_mask) << tib
         first = pt[2, pos]
         last = first + pt[3, pos]
-        for _ in range(take):
+        for _ in range(in_buf[3, m]):
             if colour_delay:
                 n_late_total += 1
             found = False
@@ -197,7 +224,8 @@ def _receive(t, keys, payloads, has_payload, pt, al, row_off, row_words, ring, c
                     if d != 0 and d <= colour_delay_shifted:
                         n_skipped += 1
                         continue
-                    idx = (w + masked_time) & rb_mask
+                    # unsigned: no negative-index wraparound in the hottest line
+                    idx = np.uint64((w + masked_time) & rb_mask)
                     acc = np.int64(ring[idx]) + (w >> 16)
                     if acc & 0x10000:
                         acc = 0xFFFF
@@ -223,6 +251,19 @@ def _receive(t, keys, payloads, has_payload, pt, al, row_off, row_words, ring, c
     if accepted > k[K_MAX_FILL]:
         k[K_MAX_FILL] = accepted
     k[K_SPIKES_RX] += accepted
+
+
+def pop_table_ordered(keys, masks) -> bool:
+    """True if every entry's keys form one range (the mask's ones above its zeros, no
+    key bit outside the mask) and the ranges ascend without overlapping. Then a
+    spike matches one entry at most, and the binary search finds it."""
+    end = -1
+    for key, mask in zip(keys.tolist(), masks.tolist()):
+        free = ~mask & 0xFFFFFFFF
+        if free & (free + 1) or key & free or key <= end:
+            return False
+        end = key | free
+    return True
 
 
 @njit(cache=True)
@@ -639,7 +680,7 @@ class NeuronCore(RecordingKernel):
                     "rb_shifts", "keys", "rec", "spiked", "var_meta", "var_idx", "var_buf",
                     "bf_meta", "bf_idx", "bf_buf", "k", "tk", "recording.backing",
                     "recording.cb", "recording.meta", "pt", "al", "row_off", "row_words",
-                    "cf")
+                    "cf", "in_buf")
 
     def tick_args(self):
         """The arrays :func:`neuron_core_tick` takes after ``t``."""
@@ -669,7 +710,8 @@ class NeuronCore(RecordingKernel):
         neuron_core_tick(0, *args, self.send_buf.copy(), 0)
         z = np.zeros(0, dtype=np.uint32)
         _receive(np.int64(0), z, z, np.zeros(0, dtype=np.uint8), self.pt, self.al,
-                 self.row_off, self.row_words, self.ring.copy(), self.cf, self.k.copy())
+                 self.row_off, self.row_words, self.ring.copy(), self.cf, self.k.copy(),
+                 self.in_buf)
         from spinn_emu.core.batch import warm_up
         warm_up()
 
@@ -755,6 +797,8 @@ class NeuronCore(RecordingKernel):
         self.al = np.array([pt.addr_valid.astype(bool), al_base, al_nrows],
                            dtype=np.int64).reshape(3, n_items)
         self.al_valid, self.al_base, self.al_nrows = self.al
+        self.cf[CF_PT_ORDERED] = pop_table_ordered(self.pt_key, self.pt_mask)
+        self.in_buf = np.zeros((4, max(self.capacity, 1)), dtype=np.int64)
         self.row_off = row_off
         self.row_words = row_words
         self.n_rows = n_rows_total
@@ -803,7 +847,7 @@ class NeuronCore(RecordingKernel):
             return
         _receive(np.int64(t), keys, np.asarray(payloads, dtype=np.uint32),
                  np.asarray(has_payload, dtype=np.uint8), self.pt, self.al, self.row_off,
-                 self.row_words, self.ring, self.cf, self.k)
+                 self.row_words, self.ring, self.cf, self.k, self.in_buf)
 
     def _commit(self):
         pass                        # neuron_core_tick records as it goes

@@ -533,3 +533,102 @@ def test_recording_channels_that_overlap_are_refused_and_leave_nothing_pinned():
     with pytest.raises(KernelError, match="recording channel 1 at .* overlaps another"):
         LifNeuronCore(core).initialise()
     assert core.chip.mem.pin(addr, 4096) is not None          # nothing left pinned there
+
+
+# --- the master population table: the last entry tried first ---------------------------
+
+def test_pop_table_ordered_accepts_ascending_ranges_only():
+    from spinn_emu.core.kernels.neuron_core import pop_table_ordered as ordered
+    a = lambda *xs: np.array(xs, np.int64)       # noqa: E731
+    assert ordered(a(0x10000, 0x20000), a(0xFFFF0000, 0xFFFFF000))
+    assert ordered(a(), a())
+    assert not ordered(a(0x20000, 0x10000), a(0xFFFF0000, 0xFFFF0000))     # descending
+    assert not ordered(a(0x10000, 0x10800), a(0xFFFF0000, 0xFFFFF800))     # overlapping
+    assert not ordered(a(0x10000,), a(0xFFFF00F0,))                        # mask with a gap
+    assert not ordered(a(0x10001,), a(0xFFFF0000,))                        # key bit outside
+
+
+def _random_table(rng, ordered):
+    """A master population table, address list and rows for ``_receive``: ``ordered``
+    gives ascending non-overlapping ranges, else ranges that overlap and masks with
+    gaps (the plain binary search's answer must be kept)."""
+    from spinn_emu.core.kernels import neuron_core as nc
+    n_pt = int(rng.integers(1, 9))
+    if ordered:
+        keys = np.sort(rng.choice(1 << 12, n_pt, replace=False)).astype(np.int64) << 16
+        masks = np.full(n_pt, 0xFFFF0000, np.int64) | (rng.integers(0, 2, n_pt) << 15)
+        masks[keys & 0x8000 != 0] = 0xFFFF8000
+    else:
+        keys = np.sort(rng.integers(0, 8, n_pt)).astype(np.int64) << 16
+        masks = rng.choice([0xFFFF0000, 0xFFF00000, 0xFFFF00F0], n_pt).astype(np.int64)
+        keys &= masks
+    counts = rng.integers(1, 3, n_pt)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    n_al = int(counts.sum())
+    n_nn = 8
+    rows_per = n_nn * 2
+    pt = np.array([keys, masks, starts, counts, np.full(n_pt, 4), np.full(n_pt, 1),
+                   np.full(n_pt, 11), np.full(n_pt, n_nn)], np.int64)
+    al = np.array([rng.integers(0, 4, n_al) != 0, np.arange(n_al) * rows_per,
+                   rng.integers(rows_per // 2, rows_per + 1, n_al)], np.int64)
+    lengths = rng.integers(0, 6, n_al * rows_per)
+    row_off = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    # weight (31:16), delay (7:4 of the index word: tib = 4 + 1), type (4), neuron (3:0)
+    row_words = (rng.integers(1, 0x3000, row_off[-1]) << 16 | rng.integers(0, 16, row_off[-1])
+                 << 5 | rng.integers(0, 32, row_off[-1])).astype(np.uint32)
+    cf = np.zeros(nc.N_CF, np.int64)
+    cf[nc.CF_TIB], cf[nc.CF_DELAY_MASK], cf[nc.CF_DMS] = 5, 15, 15 << 5
+    cf[nc.CF_RB_MASK], cf[nc.CF_CAPACITY] = 511, 63
+    return pt, al, row_off, row_words, cf
+
+
+@pytest.mark.parametrize("ordered", [True, False])
+def test_last_entry_first_changes_nothing(ordered):
+    """Spike processing tries the last spike's table entry first only when the table
+    is ordered; ring buffer and every counter are those of the binary search alone."""
+    from spinn_emu.core.kernels import neuron_core as nc
+    rng = np.random.default_rng(7 if ordered else 8)
+    processed = 0
+    for _ in range(40):
+        pt, al, row_off, row_words, cf = _random_table(rng, ordered)
+        assert nc.pop_table_ordered(pt[0], pt[1]) == ordered or not ordered
+        src = rng.integers(0, pt.shape[1], 80)
+        keys = (pt[0, src] | rng.integers(0, 0x90, 80) | rng.integers(0, 2, 80) << 11
+                | (rng.integers(0, 8, 80) == 0) << 27).astype(np.uint32)
+        keys = np.sort(keys) if rng.integers(2) else keys          # runs of one source
+        flags = (rng.integers(0, 5, 80) == 0).astype(np.uint8)
+        payloads = rng.integers(0, 4, 80).astype(np.uint32)
+        out = []
+        for flag in (0, nc.pop_table_ordered(pt[0], pt[1])):
+            c = cf.copy()
+            c[nc.CF_PT_ORDERED] = flag
+            ring, k = np.zeros(512, np.uint16), np.zeros(nc.N_K, np.int64)
+            for t in range(3):
+                nc._receive(np.int64(t), keys, payloads, flags, pt, al, row_off, row_words,
+                            ring, c, k, np.zeros((4, 63), np.int64))
+            out.append((ring.copy(), k.copy()))
+        assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
+        processed += out[0][1][nc.K_PROCESSED]
+    assert processed > 1000
+
+
+def test_nested_entries_keep_the_binary_search_answer():
+    """A broad entry holding a narrower one (not ordered): after a spike of the broad
+    entry, a spike of the narrow one still goes to the narrow one's rows."""
+    from spinn_emu.core.kernels import neuron_core as nc
+    pt = np.array([[0x00000, 0x10000, 0x30000], [0xFFF00000, 0xFFFF0000, 0xFFFF0000],
+                   [0, 1, 2], [1, 1, 1], [0, 0, 0], [0, 0, 0], [0, 0, 0], [16, 16, 16]],
+                  np.int64)
+    assert not nc.pop_table_ordered(pt[0], pt[1])
+    al = np.array([[1, 1, 1], [0, 16, 32], [16, 16, 16]], np.int64)
+    row_off = np.arange(49, dtype=np.int64)              # one synapse a row
+    row_words = np.array([(1 + r) << 16 | (1 << 5) for r in range(48)], np.uint32)
+    cf = np.zeros(nc.N_CF, np.int64)
+    cf[nc.CF_TIB], cf[nc.CF_DELAY_MASK], cf[nc.CF_DMS] = 5, 15, 15 << 5
+    cf[nc.CF_RB_MASK], cf[nc.CF_CAPACITY] = 511, 63
+    cf[nc.CF_PT_ORDERED] = nc.pop_table_ordered(pt[0], pt[1])
+    ring, k = np.zeros(512, np.uint16), np.zeros(nc.N_K, np.int64)
+    keys = np.array([0x00003, 0x10002], np.uint32)         # entry 0 row 3, entry 1 row 2
+    nc._receive(np.int64(0), keys, keys * 0, keys.astype(np.uint8) * 0, pt, al, row_off,
+                row_words, ring, cf, k, np.zeros((4, 63), np.int64))
+    assert ring[32] == 4 + 19                              # rows 3 and 16 + 2 (slot 1)
