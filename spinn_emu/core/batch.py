@@ -162,7 +162,10 @@ class CoreBatch:
         self.base[1:] = np.cumsum(self.capacity)[:len(cores)] if cores else 0
         threads = _threads if threads is None else max(1, int(threads))
         self.threads = threads if len(cores) > 1 else 1
-        self.part = thread_partition([core_cost(k) for k in self.kernels], self.threads)
+        costs = [core_cost(k) for k in self.kernels]
+        self.part = thread_partition(costs, self.threads)
+        # tick-at-a-time (paced) ticks share the threads only when the batch is heavy
+        self.share_paced = self.threads > 1 and sum(costs) >= PACED_THREADS_COST
 
     def set_time_bases(self):
         """Take each core's time base (the board tick of its local tick 0, fixed when
@@ -173,12 +176,18 @@ class CoreBatch:
     def tick(self, t):
         """Every core's timer callback at board tick ``t``; core ``j``'s packets are
         ``out_*[start[j]:start[j + 1]]``. This and :meth:`receive` (the engine's
-        tick-at-a-time path: paced ticks, several workers) run on the caller's thread
-        only: measured in real time with live I/O on 2 cores, sharing them (even only
-        the heavy ticks' spike processing) gave 2-3x the overruns, the threads' waits
-        and wake-ups taking CPU the live I/O client needs (docs/performance.md)."""
-        batch_tick(t, self.cfg, self.dirs, *self.arenas, self.out_keys, self.out_payloads,
-                   self.out_flags, self.start)
+        tick-at-a-time path: paced ticks, several workers) share the threads only if
+        the batch is heavy (``share_paced``): measured in real time with live I/O on 2
+        cores, sharing the LSM's ticks (even only the heavy ticks' spike processing)
+        gave 2-3x the overruns, the threads' waits and wake-ups taking CPU the live
+        I/O client needs (docs/performance.md)."""
+        if self.share_paced:
+            batch_tick_threads(t, self.cfg, self.dirs, self.part, self.base, self.count,
+                               *self.arenas, self.out_keys, self.out_payloads,
+                               self.out_flags, self.start)
+        else:
+            batch_tick(t, self.cfg, self.dirs, *self.arenas, self.out_keys,
+                       self.out_payloads, self.out_flags, self.start)
 
     def run(self, t0, n_ticks, bounds, chips, nb, tab_off, tab_key, tab_mask, tab_route,
             max_hops, counters):
@@ -193,6 +202,9 @@ class CoreBatch:
         (see :func:`spinn_emu.router.mc.mc_route_chips`) -> (keys, payloads,
         has_payload, start): chip slot ``s`` core ``p``'s packets are
         ``start[s, p]:start[s, p + 1]``."""
+        if self.share_paced:
+            return batch_receive_threads(t, self.cfg, self.dirs, self.alive, self.part, rows,
+                                         blocks, chips, self.n_cores, *self.arenas)
         return batch_receive(t, self.cfg, self.dirs, self.alive, rows, blocks, chips,
                              self.n_cores, *self.arenas)
 
@@ -540,6 +552,10 @@ def thread_partition(costs, n_threads):
 
 #: threads sharing a batch's cores in this process (set_threads); 1: the caller's alone
 _threads = 1
+#: a batch whose cores cost this much (core_cost) shares its threads in paced ticks
+#: too: ~0.5 ms of work a tick on one thread (Sharp 2012 at n = 7,500 and up: with
+#: less, the threads' wake-ups cost more than they save; docs/performance.md §8)
+PACED_THREADS_COST = 350_000
 #: libgomp's spin before a waiting thread sleeps (iterations of its pause loop: ~55 us
 #: of CPU here, against 4.7 ms with libgomp's default; ``python -m spinn_emu.replay
 #: --calibrate``): long enough to bridge the gap between a tick's two parallel calls,
@@ -582,9 +598,10 @@ def warm_up():
     for n in sorted({1, _threads}):
         b = CoreBatch([], [], 18)
         b.threads, b.part = n, thread_partition([], n)
-        b.tick(0)
-        b.receive(0, np.zeros((0, 4), np.int64), np.zeros((0, 4), np.int64),
-                  np.zeros(1, np.int64))
+        for b.share_paced in sorted({False, n > 1}):
+            b.tick(0)
+            b.receive(0, np.zeros((0, 4), np.int64), np.zeros((0, 4), np.int64),
+                      np.zeros(1, np.int64))
         counters = np.zeros((2, 32), np.uint32)[:, 4:20]      # a strided view, as in a worker
         b.run(0, 0, np.zeros(2, np.int64), np.zeros(1, np.int64),
               np.full((1, 6), -1, np.int64), np.zeros(2, np.int64), z, z, z, 1, counters)

@@ -147,3 +147,35 @@ def test_threads_share_batch_run_and_give_the_same_state():
     assert np.array_equal(c1, c2) and np.array_equal(c1, c3) and c1.any()
     for x, y, z in zip(a1, a2, a3):
         assert np.array_equal(x, y) and np.array_equal(x, z)
+
+
+def _run_paced(threads, ticks=TICKS):
+    """The tick-at-a-time path (CoreBatch.tick / receive, as paced ticks run), with
+    the batch's threads shared if ``threads`` > 1 (as for a heavy batch) -> arenas."""
+    src = [[(200.0, 0.0, None)], [(500.0, 0.0, None)], [(50.0, 0.0, None)]]
+    nk, _, _ = NC.make(_neuron_regions())
+    pk, _, _ = PC.make(PC.regions(src))
+    b = CoreBatch([Slot(pk, 1), Slot(nk, 2)], [0], 18, threads=threads)
+    assert not b.share_paced                        # two small cores: not heavy
+    b.share_paced = threads > 1
+    chips = np.array([0], np.int64)
+    sent = []
+    for t in range(ticks):
+        b.tick(t)
+        n = int(b.start[-1])
+        keys, pls, flags = b.out_keys[:n], b.out_payloads[:n], b.out_flags[:n]
+        sent.append((keys.tolist(), b.start.tolist()))
+        rows, blocks = _deliveries(keys, pls, flags, lambda k: 1 << 2)
+        b.receive(t, rows, blocks, chips)
+    return [a.copy() for a in b.arenas], sent
+
+
+def test_heavy_batches_share_paced_ticks_and_give_the_same_state():
+    """A heavy batch (PACED_THREADS_COST) shares its threads in paced ticks too: each
+    core's timer callback and spike processing on its thread, the packets closed up in
+    core order -- the same packets and state as on one thread, bit for bit."""
+    a1, s1 = _run_paced(1)
+    a2, s2 = _run_paced(2)
+    assert s1 == s2 and sum(len(k) for k, _ in s1) > 100
+    for x, y in zip(a1, a2):
+        assert np.array_equal(x, y)
