@@ -384,7 +384,8 @@ class TickEngine:
                     time.sleep(rest)
                     late = time.monotonic() - due
                     self._early = min(EARLY_MAX_S, max(0.0, self._early + 0.1 * late))
-                self.begin_tick()
+                if not self._run_alone_paced():
+                    self.begin_tick()
                 return
             # fast: the ticks that complete at once (no other worker to wait for, or
             # its message already here) run back to back for up to FAST_BURST_S, then
@@ -444,6 +445,58 @@ class TickEngine:
         self.ticks_run += k
         self.tick = t + k
         return True
+
+    def _run_alone_paced(self):
+        """A paced tick of a worker alone on the board, every running core in the
+        batch (no live I/O): the whole tick in one compiled call, as :meth:`_run_alone`
+        does in fast pacing, not the three calls and the Python between them of
+        :meth:`begin_tick`. The tick in which a core's run ends goes the usual way.
+        False if this cannot be done now."""
+        if self._live or self.in_tick or not self.in_session:
+            return False
+        plan = self._tick_plan()
+        t = self.tick
+        if (plan.py or not plan.batch.cores or not plan.period
+                or (plan.first_end is not None and t + 1 >= plan.first_end)):
+            return False
+        if self.session_start is None:
+            self.session_start = (time.monotonic(), self.ticks_run)
+        if _CAPTURE:
+            self._capture(plan)
+        off, tk, tm, tr = self._board_table()
+        tc = _clock()
+        try:
+            plan.batch.run(t, 1, plan.bounds_arr, self._local_arr, self._board_links(), off,
+                           tk, tm, tr, MAX_BOARD_HOPS, self._counters, paced=True)
+        except Exception as e:                      # never lose the board
+            for c, kern in zip(plan.batch.cores, plan.batch.kernels):
+                c.kernel_failed(f"tick {t}: {e!r}", kern)
+        dt = _clock() - tc
+        self.busy["tick"] += dt
+        self.busy["compiled"] += dt
+        self._count_overrun(t, plan.period, plan.cores)
+        self.ticks_run += 1
+        self.tick = t + 1
+        self._schedule(self.running_cores())
+        return True
+
+    def _count_overrun(self, t, period, cores):
+        """Tick ``t`` of a paced session finishing after the next tick's start is an
+        overrun, of the worker and of each of ``cores``."""
+        if not period:
+            return
+        deadline = self.t0 + (t + 1 - self.tick0) * period
+        now = time.monotonic()
+        if now > deadline:
+            self.overruns += 1
+            runs = self._overrun_runs
+            if runs and runs[-1][2] == t - 1:
+                runs[-1][1] += 1
+                runs[-1][2] = t
+            elif len(runs) < MAX_OVERRUN_RUNS:
+                runs.append([now, 1, t])
+            for c in cores:
+                c.overruns += 1
 
     # --- routing tables -----------------------------------------------------------
     def _versions(self):
@@ -800,20 +853,7 @@ class TickEngine:
                 k.end_tick(local)
             except Exception as e:
                 c.kernel_failed(f"tick {t}: {e!r}", k)
-        period = self._period
-        if period:
-            deadline = self.t0 + (t + 1 - self.tick0) * period
-            now = time.monotonic()
-            if now > deadline:
-                self.overruns += 1
-                runs = self._overrun_runs
-                if runs and runs[-1][2] == t - 1:
-                    runs[-1][1] += 1
-                    runs[-1][2] = t
-                elif len(runs) < MAX_OVERRUN_RUNS:
-                    runs.append([now, 1, t])
-                for c in cores:
-                    c.overruns += 1
+        self._count_overrun(t, self._period, cores)
         if plan.first_end is not None and t + 1 >= plan.first_end:
             for c in cores:
                 if c.kernel is None:

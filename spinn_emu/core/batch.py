@@ -164,6 +164,7 @@ class CoreBatch:
         self.threads = threads if len(cores) > 1 else 1
         costs = [core_cost(k) for k in self.kernels]
         self.part = thread_partition(costs, self.threads)
+        self.part_one = thread_partition(costs, 1)
         # tick-at-a-time (paced) ticks share the threads only when the batch is heavy
         self.share_paced = self.threads > 1 and sum(costs) >= PACED_THREADS_COST
 
@@ -190,11 +191,14 @@ class CoreBatch:
                        self.out_payloads, self.out_flags, self.start)
 
     def run(self, t0, n_ticks, bounds, chips, nb, tab_off, tab_key, tab_mask, tab_route,
-            max_hops, counters):
-        """:func:`batch_run`: ``n_ticks`` whole ticks of a worker alone on the board."""
-        batch_run(t0, n_ticks, self.cfg, self.dirs, self.alive, self.part, self.base,
-                  self.count, bounds, chips, self.n_cores, nb, tab_off, tab_key, tab_mask, tab_route, max_hops, counters,
-                  self.out_keys, self.out_payloads, self.out_flags, self.start, *self.arenas)
+            max_hops, counters, paced=False):
+        """:func:`batch_run`: ``n_ticks`` whole ticks of a worker alone on the board
+        (``paced``: a paced tick, on the caller's thread unless ``share_paced``)."""
+        part = self.part if self.share_paced or not paced else self.part_one
+        batch_run(t0, n_ticks, self.cfg, self.dirs, self.alive, part, self.base,
+                  self.count, bounds, chips, self.n_cores, nb, tab_off, tab_key, tab_mask,
+                  tab_route, max_hops, counters, self.out_keys, self.out_payloads,
+                  self.out_flags, self.start, *self.arenas)
 
     def receive(self, t, rows, blocks, chips):
         """Deliver the tick's packets to the worker's chips (``chips``, by slot): the
