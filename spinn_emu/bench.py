@@ -246,6 +246,33 @@ def attribute_overruns(runs, gaps, period=0.001, catch_up=CATCH_UP_TICKS):
     return explained, unexplained
 
 
+def _start_probe(seconds):
+    """The stall probe (:data:`_PROBE`) as a process of its own, for ``seconds``."""
+    return subprocess.Popen([sys.executable, "-c", _PROBE, str(seconds)],
+                            stdout=subprocess.PIPE, text=True)
+
+
+def _probe_gaps(probe):
+    """Wait for the probe's end -> (stalls, stalled s, longest s, [(monotonic s, length
+    s)] of its stalls)."""
+    summary, _, gap_list = probe.communicate(timeout=30)[0].partition("\n")
+    n_gaps, gap_s, gap_max = summary.split()
+    gaps = [tuple(map(float, g.split(":"))) for g in gap_list.split()]
+    return int(n_gaps), float(gap_s), float(gap_max), gaps
+
+
+def _overrun_runs(lines):
+    """[(monotonic s, ticks)]: the overrun runs of the board's debug reports in
+    ``lines`` (its output)."""
+    runs = []
+    for ln in lines:
+        if "overrun runs" in ln:
+            for r in ln.split(")")[-1].split():
+                t, n = r.split(":")
+                runs.append((float(t), int(n)))
+    return runs
+
+
 def _booted(host):
     """Boot the board at ``host``; an open ScpConnection once VER answers with real
     coordinates."""
@@ -286,8 +313,7 @@ def bench_real_time(seconds, rate_events, phases=False, threads=None):
             n = app.load(conn, m, 60)
             (x, y), p = next(m.where(s) for s in m.slices if s.pop.model == "injector")
             ctl.reverse_iptag_set(conn, 2, rx_port, x, y, p)
-            probe = subprocess.Popen([sys.executable, "-c", _PROBE, str(seconds + 1)],
-                                     stdout=subprocess.PIPE, text=True)
+            probe = _start_probe(seconds + 1)
             sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             ctl.send_signal(conn, Signal.SIG_SYNC0, 60)
             t0 = time.monotonic()
@@ -323,18 +349,14 @@ def bench_real_time(seconds, rate_events, phases=False, threads=None):
             prov = [q for lab, q in app.provenance(conn, m).items()
                     if lab.startswith(("exc", "inh"))]
             ctl.stop_application(conn, 60)
-            summary, _, gap_list = probe.communicate(timeout=30)[0].partition("\n")
-            n_gaps, gap_s, gap_max = summary.split()
-            gaps = [tuple(map(float, g.split(":"))) for g in gap_list.split()]
+            n_gaps, gap_s, gap_max, gaps = _probe_gaps(probe)
             time.sleep(0.3)
-            runs = []
             for ln in lines:
                 if "ticks in" in ln and phases:
                     say(f"  {ln.removeprefix('spinn_emu: ')}")
-                if "overrun runs" in ln:
-                    runs += [tuple(map(float, r.split(":"))) for r in ln.split(")")[-1].split()]
+            runs = _overrun_runs(lines)
     overruns = max(q["timer_tic_has_overrun"] for q in prov)
-    explained, unexplained = attribute_overruns([(t, int(n)) for t, n in runs], gaps)
+    explained, unexplained = attribute_overruns(runs, gaps)
     ran = max(q["ticks_run"] for q in prov)
     # lateness of each tick's end as a live-output client sees it: arrival of its first
     # output packet less the earliest consistent schedule (t_start + (T + 1) ms)
@@ -490,10 +512,16 @@ def sharp2012_network(n, fan_in=400, seed=1, spike_buffer=4096):
 
 def bench_sharp(sizes, seconds):
     """Each size of the Sharp 2012 family paced in real time for ``seconds``: overrun
-    ticks (provenance, worst core), mean rates, synapses, map and load time."""
+    ticks (provenance, worst core) and how many of them a stall of the probe process
+    explains (as :func:`bench_real_time`), mean rates, synapses, map and load time."""
     out = []
     ticks = int(seconds * 1000)
-    with private_emulator(progress=say) as host:
+    lines = []
+    debug = os.environ.get("SPINN_EMU_DEBUG")
+    os.environ["SPINN_EMU_DEBUG"] = "1"             # the overruns' times (debug report)
+    with private_emulator(progress=say, on_line=lines.append) as host:
+        if debug is None:
+            os.environ.pop("SPINN_EMU_DEBUG")
         with _booted(host) as conn:
             machine = discover_machine(conn)
             for k, n in enumerate(sizes):
@@ -503,6 +531,8 @@ def bench_sharp(sizes, seconds):
                 t_map = time.monotonic() - t0
                 cores = app.load(conn, m, 70 + k)
                 t_load = time.monotonic() - t0 - t_map
+                lines.clear()
+                probe = _start_probe(seconds + 1)
                 ctl.send_signal(conn, Signal.SIG_SYNC0, 70 + k)
                 ctl.wait_for_state(conn, 70 + k, CpuState.CPU_STATE_PAUSE, cores,
                                    timeout=seconds * 20 + 60)
@@ -511,13 +541,19 @@ def bench_sharp(sizes, seconds):
                 prov = [q for lab, q in app.provenance(conn, m).items()
                         if lab.startswith(("rs", "fs"))]
                 ctl.stop_application(conn, 70 + k)
+                n_gaps, _, _, gaps = _probe_gaps(probe)
+                time.sleep(0.3)                         # the session's debug report
                 over = max(q["timer_tic_has_overrun"] for q in prov)
+                explained, unexplained = attribute_overruns(_overrun_runs(lines), gaps)
                 lost = sum(q.get("n_buffer_overflows", 0) for q in prov)
                 row = dict(n=n, synapses=m.n_synapses, cores=cores, map_s=t_map, load_s=t_load,
                            overrun_ticks=over, overrun_pct=100.0 * over / ticks,
+                           overruns_unexplained=unexplained,
+                           unexplained_pct=100.0 * unexplained / ticks, probe_stalls=n_gaps,
                            rs_hz=rates["rs"], fs_hz=rates["fs"], input_overflows=lost)
                 say(f"Sharp 2012 family, n = {n}: {m.n_synapses} synapses on {cores} cores, "
-                    f"{over} overrun ticks of {ticks} ({row['overrun_pct']:.2f} %), RS "
+                    f"{over} overrun ticks of {ticks} ({row['overrun_pct']:.2f} %; "
+                    f"{unexplained} not explained by the probe's {n_gaps} stalls), RS "
                     f"{rates['rs']:.1f} Hz, FS {rates['fs']:.1f} Hz")
                 out.append(row)
     return out
@@ -635,12 +671,15 @@ def report(rows, args, path, rt=None, lio=None, sharp=None, load=None):
                   f"Poisson noise sources, paced at 1 ms per tick for {args.sharp_seconds:g} "
                   f"s, the default workers. Largest n with <= 0.1 % overrun ticks: "
                   f"{max(ok) if ok else 'none of those tried'}.", "",
-                  "| n | synapses | cores | map s | load s | overrun ticks | RS / FS rate (Hz) "
-                  "| input buffer overflows |", "|---|---|---|---|---|---|---|---|"]
+                  "| n | synapses | cores | map s | load s | overrun ticks | of them not "
+                  "explained by a probe stall (stalls) | RS / FS rate (Hz) | input buffer "
+                  "overflows |", "|---|---|---|---|---|---|---|---|---|"]
         for r in sharp:
             lines.append(f"| {r['n']} | {r['synapses']} | {r['cores']} | {r['map_s']:.1f} | "
                          f"{r['load_s']:.1f} | {r['overrun_ticks']} ({r['overrun_pct']:.2f} %) "
-                         f"| {r['rs_hz']:.1f} / {r['fs_hz']:.1f} | {r['input_overflows']} |")
+                         f"| {r['overruns_unexplained']} ({r['unexplained_pct']:.2f} %; "
+                         f"{r['probe_stalls']}) | {r['rs_hz']:.1f} / {r['fs_hz']:.1f} | "
+                         f"{r['input_overflows']} |")
     if load:
         tot = [r["total_s"] for r in load]
         lines += ["", "## Load time", "",

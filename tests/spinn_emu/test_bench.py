@@ -1,5 +1,5 @@
 """make bench's attribution of real-time overruns to the stall probe's gaps."""
-from spinn_emu.bench import attribute_overruns
+from spinn_emu.bench import _overrun_runs, attribute_overruns
 
 
 def test_an_overrun_inside_a_stall_or_its_catch_up_is_explained():
@@ -16,3 +16,11 @@ def test_overlapping_gaps_merge_and_no_gaps_explain_nothing():
     assert attribute_overruns([(1.15, 1)], gaps) == (1, 0)
     assert attribute_overruns([(1.0, 5)], []) == (0, 5)
 
+
+
+def test_overrun_runs_come_from_the_boards_debug_reports():
+    lines = ["spinn_emu: worker 0: 5000 ticks in 5.00 s (1000 us/tick); ...; 4 overruns",
+             "spinn_emu: worker 0: overrun runs (monotonic s:ticks) 12.5000:3 13.0010:1",
+             "spinn_emu: worker 1: overrun runs (monotonic s:ticks) 14.2500:2"]
+    assert _overrun_runs(lines) == [(12.5, 3), (13.001, 1), (14.25, 2)]
+    assert _overrun_runs(lines[:1]) == []
