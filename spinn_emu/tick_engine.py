@@ -38,7 +38,8 @@ A worker alone on the board whose running cores are all in the batch runs its
 fast-paced ticks up to ``ALONE_TICKS`` at a time in one compiled call (as many as
 take about ``FAST_BURST_S``, by the last calls' time per tick)
 (:func:`spinn_emu.core.batch.batch_run`: the same four steps, no Python between
-ticks); in fast pacing, ticks that can complete at once run back to back for
+ticks), and each of its paced ticks as one such call of one tick (but the tick in
+which a core's run ends); in fast pacing, ticks that can complete at once run back to back for
 up to ``FAST_BURST_S`` before the worker's loop serves its sockets again.
 
 The message header (:data:`_HDR`) carries the sender's "a core of mine runs

@@ -103,8 +103,8 @@ def _receive(t, keys, payloads, has_payload, pt, al, row_off, row_words, ring, c
     into slot ``(t - lateness + delay) mod D`` with uint16 saturation.
 
     Two passes, the same result as the C's one spike at a time: pass 1 fills the input
-    buffer with each accepted spike's packet, table entry, neuron id and count, and
-    prefetches its rows, so the rows' cache misses overlap; pass 2 processes the rows.
+    buffer (``in_buf``) and prefetches each spike's rows, so that the rows' cache
+    misses overlap; pass 2 processes the rows.
     When the table is ordered (``CF_PT_ORDERED``: see :func:`pop_table_ordered`) the
     binary search can only find the entry the last spike matched if the spike matches
     it, so that entry is tried first (spikes of one source come together).

@@ -49,9 +49,8 @@ def test_a_kernel_failing_in_its_tick_is_rte_and_the_others_go_on(chip):
     assert "boom failed: tick 3: RuntimeError('boom at 3')" in iobuf
 
 
-def test_a_run_uses_the_batch_made_while_its_cores_waited_in_sync0(chip):
-    """The batch of a load's cores is made in SYNC0, not in the run's first tick (where
-    it made a real-time run start tens of ms late), and kept for their next run."""
+def _lif_core_in_sync0(chip):
+    """A lif core loaded from test_batch's regions, in SYNC0 with its batch prepared."""
     from spinn_emu.core.aplx import kernel_class
     from tests.spinn_emu.core.test_batch import _neuron_regions
     from spinn_emu.protocol import regions as L
@@ -71,6 +70,13 @@ def test_a_run_uses_the_batch_made_while_its_cores_waited_in_sync0(chip):
     while eng._prepared is None and time.monotonic() < end:
         chip.run_due()
     assert eng._prepared is not None, "no batch was prepared in SYNC0"
+    return core, eng
+
+
+def test_a_run_uses_the_batch_made_while_its_cores_waited_in_sync0(chip):
+    """The batch of a load's cores is made in SYNC0, not in the run's first tick (where
+    it made a real-time run start tens of ms late), and kept for their next run."""
+    core, eng = _lif_core_in_sync0(chip)
     made = eng._prepared[1]
     assert made.cores == [core]
     core.pending_run_ticks = 10
@@ -85,3 +91,25 @@ def test_a_run_uses_the_batch_made_while_its_cores_waited_in_sync0(chip):
     assert eng._prepared[1] is made             # kept for the next run of the same core
     core.kernel = None                          # a stop or reload lets it go
     assert eng._prepared is None
+
+
+def test_a_lone_workers_paced_ticks_are_one_compiled_call_each(chip):
+    """Paced, every running core in the batch, no other worker: each tick is one
+    batch_run call but the run's last (it ends the run the usual way); both ways
+    count the overruns (here every tick: a period of 1 us)."""
+    core, eng = _lif_core_in_sync0(chip)
+    core.kernel.fast = False
+    core.kernel.timer_period_us = 1
+    batch = eng._prepared[1]
+    calls = []
+    run = batch.run
+    batch.run = lambda *a, **kw: (calls.append((a[0], a[1], kw.get("paced"))), run(*a, **kw))
+    core.pending_run_ticks = 10
+    core.signal(Signal.SIG_SYNC0)
+    eng.kick(time.monotonic())
+    end = time.monotonic() + 5
+    while core.state != CpuState.CPU_STATE_PAUSE and time.monotonic() < end:
+        chip.run_due()
+    assert core.state == CpuState.CPU_STATE_PAUSE and core.kernel.ticks_run == 10
+    assert calls == [(t, 1, True) for t in range(eng.tick0, eng.tick0 + 9)]
+    assert core.overruns == 10 and eng.overruns == 10
