@@ -427,24 +427,8 @@ class TickEngine:
             k = min(k, plan.first_end - 1 - t)
         if k <= 0:
             return False
-        if self.session_start is None:
-            self.session_start = (time.monotonic(), self.ticks_run)
-        if _CAPTURE:
-            self._capture(plan)
-        off, tk, tm, tr = self._board_table()
-        tc, tw = _clock(), time.monotonic()
-        try:
-            plan.batch.run(t, k, plan.bounds_arr, self._local_arr, self._board_links(), off,
-                           tk, tm, tr, MAX_BOARD_HOPS, self._counters)
-        except Exception as e:                      # never lose the board
-            for c, kern in zip(plan.batch.cores, plan.batch.kernels):
-                c.kernel_failed(f"ticks {t}-{t + k - 1}: {e!r}", kern)
-        dt = _clock() - tc
-        self._alone_tick_s += 0.25 * ((time.monotonic() - tw) / k - self._alone_tick_s)
-        self.busy["tick"] += dt
-        self.busy["compiled"] += dt
-        self.ticks_run += k
-        self.tick = t + k
+        wall = self._run_batch(plan, t, k)
+        self._alone_tick_s += 0.25 * (wall / k - self._alone_tick_s)
         return True
 
     def _run_alone_paced(self):
@@ -460,26 +444,33 @@ class TickEngine:
         if (plan.py or not plan.batch.cores or not plan.period
                 or (plan.first_end is not None and t + 1 >= plan.first_end)):
             return False
+        self._run_batch(plan, t, 1, paced=True)
+        self._count_overrun(t, plan.period, plan.cores)
+        self._schedule(self.running_cores())
+        return True
+
+    def _run_batch(self, plan, t, k, paced=False):
+        """Ticks ``t .. t + k - 1`` of a lone worker's batch in one compiled call
+        (:meth:`.CoreBatch.run`), counted as the worker's ticks -> its wall time."""
         if self.session_start is None:
             self.session_start = (time.monotonic(), self.ticks_run)
         if _CAPTURE:
             self._capture(plan)
         off, tk, tm, tr = self._board_table()
-        tc = _clock()
+        tc, tw = _clock(), time.monotonic()
         try:
-            plan.batch.run(t, 1, plan.bounds_arr, self._local_arr, self._board_links(), off,
-                           tk, tm, tr, MAX_BOARD_HOPS, self._counters, paced=True)
+            plan.batch.run(t, k, plan.bounds_arr, self._local_arr, self._board_links(), off,
+                           tk, tm, tr, MAX_BOARD_HOPS, self._counters, paced=paced)
         except Exception as e:                      # never lose the board
+            what = f"tick {t}" if k == 1 else f"ticks {t}-{t + k - 1}"
             for c, kern in zip(plan.batch.cores, plan.batch.kernels):
-                c.kernel_failed(f"tick {t}: {e!r}", kern)
+                c.kernel_failed(f"{what}: {e!r}", kern)
         dt = _clock() - tc
         self.busy["tick"] += dt
         self.busy["compiled"] += dt
-        self._count_overrun(t, plan.period, plan.cores)
-        self.ticks_run += 1
-        self.tick = t + 1
-        self._schedule(self.running_cores())
-        return True
+        self.ticks_run += k
+        self.tick = t + k
+        return time.monotonic() - tw
 
     def _count_overrun(self, t, period, cores):
         """Tick ``t`` of a paced session finishing after the next tick's start is an

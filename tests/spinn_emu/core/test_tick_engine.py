@@ -73,6 +73,18 @@ def _lif_core_in_sync0(chip):
     return core, eng
 
 
+def _run_to_pause(chip, core, eng, check=None):
+    """Release the core (SYNC0) and turn the chip's loop until it pauses (at most 5 s);
+    ``check()`` after each turn."""
+    core.signal(Signal.SIG_SYNC0)
+    eng.kick(time.monotonic())
+    end = time.monotonic() + 5
+    while core.state != CpuState.CPU_STATE_PAUSE and time.monotonic() < end:
+        chip.run_due()
+        if check is not None:
+            check()
+
+
 def test_a_run_uses_the_batch_made_while_its_cores_waited_in_sync0(chip):
     """The batch of a load's cores is made in SYNC0, not in the run's first tick (where
     it made a real-time run start tens of ms late), and kept for their next run."""
@@ -80,13 +92,9 @@ def test_a_run_uses_the_batch_made_while_its_cores_waited_in_sync0(chip):
     made = eng._prepared[1]
     assert made.cores == [core]
     core.pending_run_ticks = 10
-    core.signal(Signal.SIG_SYNC0)
-    eng.kick(time.monotonic())
-    end = time.monotonic() + 5
-    while core.state != CpuState.CPU_STATE_PAUSE and time.monotonic() < end:
-        chip.run_due()
-        if eng._plan is not None:
-            assert eng._plan.batch is made
+    seen = []
+    _run_to_pause(chip, core, eng, lambda: seen.append(eng._plan.batch if eng._plan else made))
+    assert seen and all(b is made for b in seen)
     assert core.state == CpuState.CPU_STATE_PAUSE and core.kernel.ticks_run == 10
     assert eng._prepared[1] is made             # kept for the next run of the same core
     core.kernel = None                          # a stop or reload lets it go
@@ -105,11 +113,7 @@ def test_a_lone_workers_paced_ticks_are_one_compiled_call_each(chip):
     run = batch.run
     batch.run = lambda *a, **kw: (calls.append((a[0], a[1], kw.get("paced"))), run(*a, **kw))
     core.pending_run_ticks = 10
-    core.signal(Signal.SIG_SYNC0)
-    eng.kick(time.monotonic())
-    end = time.monotonic() + 5
-    while core.state != CpuState.CPU_STATE_PAUSE and time.monotonic() < end:
-        chip.run_due()
+    _run_to_pause(chip, core, eng)
     assert core.state == CpuState.CPU_STATE_PAUSE and core.kernel.ticks_run == 10
     assert calls == [(t, 1, True) for t in range(eng.tick0, eng.tick0 + 9)]
     assert core.overruns == 10 and eng.overruns == 10
