@@ -510,10 +510,11 @@ def sharp2012_network(n, fan_in=400, seed=1, spike_buffer=4096):
     return Network(pops, projs, seed=seed).validate()
 
 
-def bench_sharp(sizes, seconds):
+def bench_sharp(sizes, seconds, phases=False):
     """Each size of the Sharp 2012 family paced in real time for ``seconds``: overrun
     ticks (provenance, worst core) and how many of them a stall of the probe process
-    explains (as :func:`bench_real_time`), mean rates, synapses, map and load time."""
+    explains (as :func:`bench_real_time`), mean rates, synapses, map and load time
+    (``phases``: and the workers' timing of each run)."""
     out = []
     ticks = int(seconds * 1000)
     lines = []
@@ -545,6 +546,9 @@ def bench_sharp(sizes, seconds):
                 time.sleep(0.3)                         # the session's debug report
                 over = max(q["timer_tic_has_overrun"] for q in prov)
                 explained, unexplained = attribute_overruns(_overrun_runs(lines), gaps)
+                for ln in lines:
+                    if "ticks in" in ln and phases:
+                        say(f"  {ln.removeprefix('spinn_emu: ')}")
                 lost = sum(q.get("n_buffer_overflows", 0) for q in prov)
                 row = dict(n=n, synapses=m.n_synapses, cores=cores, map_s=t_map, load_s=t_load,
                            overrun_ticks=over, overrun_pct=100.0 * over / ticks,
@@ -752,7 +756,8 @@ def main(argv=None):
                                     args.seconds))
     rt = bench_real_time(args.real_time, 1000, args.phases) if args.real_time else None
     lio = bench_live_io(rates, 5.0) if rates else None
-    sharp = bench_sharp(sharp_sizes, args.sharp_seconds) if sharp_sizes else None
+    sharp = (bench_sharp(sharp_sizes, args.sharp_seconds, args.phases) if sharp_sizes
+             else None)
     load = bench_load_time(os.path.join(os.path.dirname(os.path.dirname(
         os.path.abspath(__file__))), "examples", "lsm.toml"))
     report(rows, args, args.out, rt, lio, sharp, load)
