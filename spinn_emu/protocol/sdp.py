@@ -4,6 +4,7 @@ UDP payload = 2 pad bytes + 8-byte SDP header (``sark.h sdp_msg_t``) + data.
 Addresses are ``(x << 8) | y`` little-endian, so byte 6 is dest y, byte 7 dest x.
 The port/cpu bytes are ``(port << 5) | cpu``.
 """
+import struct
 from dataclasses import dataclass, replace
 
 from construct import Bytes, GreedyBytes, Int8ul, Struct
@@ -33,6 +34,12 @@ MAX_UDP_SDP = UDP_PAD + SDP_HDR + MAX_SDP_DATA   # 282
 # datagram and every live-output packet goes through them
 _SdpHeaderC = SdpHeader.compile()
 _SdpOverUdpC = SdpOverUdp.compile()
+# ... and SdpHeader as a precompiled struct for the per-message paths (every SCP
+# request and reply, every live-output packet, each P2P hop: 1 us against construct's
+# ~4 us to build and ~9 us to parse; tests/spinn_emu/protocol/test_sdp.py checks that
+# it is SdpHeader's layout)
+_SDP_HDR = struct.Struct("<8B")
+assert _SDP_HDR.size == SDP_HDR
 
 
 def port_cpu(port, cpu):
@@ -82,6 +89,16 @@ class SdpMessage:
         return replace(self, **kw)
 
 
+def _pack_header(msg):
+    return _SDP_HDR.pack(msg.flags, msg.tag, msg.dest_port_cpu, msg.srce_port_cpu,
+                         msg.dest_y, msg.dest_x, msg.srce_y, msg.srce_x)
+
+
+def _message(raw, offset, pad):
+    f, t, dpc, spc, dy, dx, sy, sx = _SDP_HDR.unpack_from(raw, offset)
+    return SdpMessage(f, t, dpc, spc, dx, dy, sx, sy, bytes(raw[offset + SDP_HDR:]), pad)
+
+
 def _header(msg):
     return dict(flags=msg.flags, tag=msg.tag, dest_port_cpu=msg.dest_port_cpu,
                 srce_port_cpu=msg.srce_port_cpu, dest_y=msg.dest_y, dest_x=msg.dest_x,
@@ -90,12 +107,14 @@ def _header(msg):
 
 def encode_sdp_header(msg):
     """The 8 header bytes alone (used where SDP travels without the UDP pad)."""
-    return _SdpHeaderC.build(_header(msg))
+    return _pack_header(msg)
 
 
 def encode_udp(msg):
     """SDP message -> UDP payload (with the 2 pad bytes)."""
-    return _SdpOverUdpC.build(dict(pad=msg.pad, header=_header(msg), data=msg.data))
+    if len(msg.pad) != UDP_PAD:                 # (construct says what is wrong)
+        return _SdpOverUdpC.build(dict(pad=msg.pad, header=_header(msg), data=msg.data))
+    return msg.pad + _pack_header(msg) + msg.data
 
 
 def decode_udp(payload):
@@ -110,10 +129,7 @@ def decode_udp(payload):
     if len(payload) > MAX_UDP_SDP:
         raise ProtocolError(f"SDP datagram of {len(payload)} bytes exceeds "
                             f"{MAX_UDP_SDP} bytes")
-    c = _SdpOverUdpC.parse(payload)
-    h = c.header
-    return SdpMessage(h.flags, h.tag, h.dest_port_cpu, h.srce_port_cpu, h.dest_x,
-                      h.dest_y, h.srce_x, h.srce_y, bytes(c.data), bytes(c.pad))
+    return _message(payload, UDP_PAD, bytes(payload[:UDP_PAD]))
 
 
 def encode_sdp(msg):
@@ -127,6 +143,4 @@ def decode_sdp(raw):
         raise ProtocolError(f"SDP message of {len(raw)} bytes is shorter than its header")
     if len(raw) > SDP_HDR + MAX_SDP_DATA:
         raise ProtocolError(f"SDP message of {len(raw)} bytes exceeds {SDP_HDR + MAX_SDP_DATA}")
-    h = _SdpHeaderC.parse(raw)
-    return SdpMessage(h.flags, h.tag, h.dest_port_cpu, h.srce_port_cpu, h.dest_x,
-                      h.dest_y, h.srce_x, h.srce_y, bytes(raw[SDP_HDR:]))
+    return _message(raw, 0, b"\0\0")

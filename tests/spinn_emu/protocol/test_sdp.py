@@ -154,3 +154,22 @@ def test_sdp_truncated_and_oversized():
     decode_sdp(bytes(8 + 272))
     with pytest.raises(ProtocolError, match="exceeds"):
         decode_sdp(bytes(8 + 273))
+
+
+def test_precompiled_header_is_the_construct_definition():
+    """encode/decode go through a precompiled struct (every SCP message, live-output
+    packet and P2P hop); it must be SdpHeader / SdpOverUdp to the byte, both ways."""
+    from spinn_emu.protocol.sdp import SdpHeader, SdpOverUdp
+    rnd = random.Random(7)
+    names = ["flags", "tag", "dest_port_cpu", "srce_port_cpu", "dest_x", "dest_y", "srce_x",
+             "srce_y"]
+    for _ in range(300):
+        f = {k: rnd.randrange(256) for k in names}
+        data = bytes(rnd.randrange(256) for _ in range(rnd.randrange(20)))
+        pad = bytes(rnd.randrange(256) for _ in range(2))
+        m = SdpMessage(**f, data=data, pad=pad)
+        assert encode_sdp_header(m) == SdpHeader.build(f)
+        assert encode_udp(m) == SdpOverUdp.build(dict(pad=pad, header=f, data=data))
+        assert encode_sdp(m) == SdpHeader.build(f) + data
+        assert decode_udp(encode_udp(m)) == m
+        assert decode_sdp(encode_sdp(m)) == SdpMessage(**f, data=data)
