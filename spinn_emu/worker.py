@@ -94,6 +94,12 @@ class Worker:
             return True
         return self.transport.send(w, frame)
 
+    def hosted(self, chip):
+        """The Chip at coordinates ``chip`` if this worker hosts it, else None."""
+        if chip is None or self.placement.get(chip) != self.me:
+            return None
+        return self.chips.get(self.machine.index(chip))
+
     def beat(self, grace=0.0):
         """Tell the supervisor this loop is alive (every turn), or that the work
         about to start may legitimately hold it for up to ``grace`` seconds

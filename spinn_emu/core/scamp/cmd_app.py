@@ -3,8 +3,11 @@
 
 ``id_op_mask`` = app_id << 24 | flags << 18 | core mask (17:0); flag bit 0
 (bit 18) is WAIT. Virtual core 0 (the monitor) may not be named.
-Counting is board-wide: the addressed chip asks the other three by P2P and
-answers once all have replied, or with RC_P2P_NOREPLY and the partial count.
+Counting is board-wide: the addressed chip asks the other chips by P2P and
+answers once all have replied, or with RC_P2P_NOREPLY and the partial count. A
+chip its P2P route reaches through chips of the same worker only is counted there
+and then, without the frames (the answer is the same; a host polling the count
+every few ms cost the worker ~260 us of CPU a poll, half of it in the frames).
 """
 from construct import Int8ul, Int32ul, Padding, Struct
 
@@ -12,7 +15,8 @@ from spinn_emu import consts as C
 from spinn_emu.consts import ScpRc
 from spinn_emu.core.scamp.cmd_mem import peek_neighbour
 from spinn_emu.core.scamp.dispatch import DEFER, err, ok
-from spinn_emu.fabric import FrameKind
+from spinn_emu.fabric import MAX_HOPS, FrameKind
+from spinn_emu.router.p2p import P2P_MONITOR, P2P_NONE, p2p_lookup
 from spinn_emu.protocol.scp import split_id_op_mask
 
 CountRequest = Struct("req_id" / Int32ul, "app_id" / Int8ul, "app_mask" / Int8ul,
@@ -123,17 +127,43 @@ def cmd_count(chip, req, ctx):
     return board_count(chip, ctx, req.arg1 & 0xFF, 0xFF, req.arg2 & 0xFF)
 
 
+def hosted_path(chip, dest):
+    """The chip ``dest`` if the P2P tables route there from ``chip`` through chips of
+    ``chip``'s own worker only (hop by hop, as the frames would go), else None."""
+    cur = chip
+    for _ in range(MAX_HOPS):
+        if cur.me == dest:
+            return cur
+        code = p2p_lookup(cur.p2p, dest[0], dest[1])
+        if code in (P2P_NONE, P2P_MONITOR):
+            return None
+        cur = cur.worker.hosted(cur.machine.neighbour(cur.me, code))
+        if cur is None:
+            return None
+    return None
+
+
 def board_count(chip, ctx, app_id, app_mask, state):
     if getattr(chip, "counting", False):
         return err(ScpRc.RC_P2P_BUSY)
     rid = chip.new_id()
-    others = [c for c in chip.machine.chips if c != chip.me]
     op = {"count": chip.count_cores(app_id, app_mask, state), "waiting": set()}
-    payload = _CountRequestC.build(dict(req_id=rid, app_id=app_id, app_mask=app_mask, state=state))
-    for c in others:
+    payload = None
+    missing = False
+    for c in chip.machine.chips:
+        if c == chip.me:
+            continue
+        here = hosted_path(chip, c)
+        if here is not None and here.booted:        # (an unbooted chip ignores frames)
+            op["count"] += here.count_cores(app_id, app_mask, state)
+            continue
+        if payload is None:
+            payload = _CountRequestC.build(dict(req_id=rid, app_id=app_id, app_mask=app_mask,
+                                                state=state))
         if chip.send_p2p(c, FrameKind.COUNT, payload):
             op["waiting"].add(c)
-    missing = len(op["waiting"]) != len(others)
+        else:
+            missing = True
 
     def finish(timed_out=False):
         chip.pending.pop(rid, None)
