@@ -11,7 +11,15 @@ As FEC 7.4.1's ``reverse_iptag_multicast_source`` binary (sPyNNaker's SpikeSourc
 and SpikeInjector; docs/spynnaker.md) it also plays the buffered sending region: a
 non-zero ``buffer_region_size`` in the 13-word configuration means the host wrote
 timestamped EIEIO messages into SEND_BUFFER (region 3), each sent at its tick.
+
+The events waiting for their tick are a flat queue (``queue``: due tick or -1, key,
+payload or -1, in arrival order; ``qsc``: counters), taken by the compiled
+:func:`injector_tick`, which the core's batch runs with the other compiled cores
+(:mod:`spinn_emu.core.batch`) or, for an FEC binary, :meth:`SpikeInjector.tick`.
 """
+import numpy as np
+from numba import njit
+
 from spinn_emu.core.tick_kernel import TickKernel
 from spinn_emu.protocol.eieio import (EieioData, decode_eieio, injector_mc_packets,
                                       split_eieio_stream)
@@ -27,6 +35,40 @@ FEC_BUFFER_REGION_SIZE_WORD = 7
 SEND_BUFFER_REGION = 3
 #: FEC simulation provenance words before the source's own (provenance_data.h)
 FEC_SIM_PROVENANCE_WORDS = 6
+# qsc: the queue's counters
+Q_N, Q_SENT, Q_LATE, Q_OVERFLOW = range(4)
+N_QSC = 4
+
+
+@njit(cache=True)
+def injector_tick(t, queue, qsc, out_keys, out_payloads, out_flags, pos):
+    """The queued events due at tick ``t`` (undated, or dated ``t``) as MC packets from
+    ``out_*[pos]`` on: first those without a payload, then those with one, each in
+    arrival order (as the FEC core sends them: one pass per kind); dated ones already
+    past are late and dropped, later ones stay queued. Returns the new ``pos``."""
+    n = qsc[Q_N]
+    for kind in range(2):                       # 0: no payload, 1: with one
+        for i in range(n):
+            due = queue[i, 0]
+            if (due < 0 or due == t) and (queue[i, 2] >= 0) == (kind == 1):
+                out_keys[pos] = np.uint32(queue[i, 1])
+                out_payloads[pos] = np.uint32(queue[i, 2]) if kind else np.uint32(0)
+                out_flags[pos] = kind
+                pos += 1
+                qsc[Q_SENT] += 1
+    keep = 0
+    for i in range(n):
+        due = queue[i, 0]
+        if due > t:
+            if keep != i:
+                queue[keep, 0] = due
+                queue[keep, 1] = queue[i, 1]
+                queue[keep, 2] = queue[i, 2]
+            keep += 1
+        elif 0 <= due < t:
+            qsc[Q_LATE] += 1
+    qsc[Q_N] = keep
+    return pos
 
 
 class SpikeInjector(TickKernel):
@@ -36,8 +78,9 @@ class SpikeInjector(TickKernel):
         self.load_system_region(INJECTOR_SYSTEM_REGION)
         self.cfg = self.parse_region(INJECTOR_CONFIG_REGION, parse_injector_config)
         self.check_output_region(INJECTOR_PROVENANCE_REGION, "provenance region")
-        self.pending = []                 # [(due tick or None, key, payload or None)]
-        self.received = self.sent = self.late = self.bad = self.overflow = 0
+        self.queue = np.zeros((MAX_PENDING, 3), np.int64)   # see the module doc
+        self.qsc = np.zeros(N_QSC, np.int64)
+        self.received = self.sent = self.late = self.bad = 0
         self.now = None
         self.fec = bool(getattr(self.core, "binary", None))
         self.send_buffer_loaded = not self.fec
@@ -46,6 +89,7 @@ class SpikeInjector(TickKernel):
         self.core.log(f"injector: prefix 0x{self.cfg.prefix:08x} "
                       f"({'upper' if self.cfg.prefix_type else 'lower'}), "
                       f"check_keys {self.cfg.check_keys}\n")
+        self._initialised = True             # (batch_kind: the batch may take it now)
 
     def _load_send_buffer(self):
         """The host's buffered messages (SpikeSourceArray). FEC's buffer manager writes
@@ -140,15 +184,26 @@ class SpikeInjector(TickKernel):
                                      check_keys=bool(c.check_keys), key_space=c.key_space,
                                      mask=c.mask)
         self.received += len(pkt.keys)
-        for k, p in events:
-            if len(self.pending) >= MAX_PENDING:
-                self.overflow += 1
-                continue
-            self.pending.append((due, k, p))
+        n = int(self.qsc[Q_N])
+        m = min(len(events), MAX_PENDING - n)
+        self.qsc[Q_OVERFLOW] += len(events) - m
+        if m <= 0:
+            return
+        q = self.queue[n:n + m]
+        q[:, 0] = -1 if due is None else due
+        q[:, 1] = [k for k, _ in events[:m]]
+        q[:, 2] = [-1 if p is None else p for _, p in events[:m]]
+        self.qsc[Q_N] = n + m
 
     def run_started(self):
         if self.fec:
             self.send_buffer_loaded = False     # read the (rewritten) send buffer again
+
+    #: the batch runs a live injector's tick (an FEC binary's send buffer: Python)
+    batch_fields = ("qsc", "queue")
+
+    def rebound(self):
+        pass
 
     def tick(self, t, out):
         self.now = t
@@ -156,32 +211,24 @@ class SpikeInjector(TickKernel):
             self._load_send_buffer()
         if len(self.sched_due):
             self._send_scheduled(t, out)
-        if not self.pending:
+        if not self.qsc[Q_N]:
             return
-        keep, keys, pls, pkeys = [], [], [], []
-        for due, k, p in self.pending:
-            if due is not None and due > t:
-                keep.append((due, k, p))
-            elif due is not None and due < t:
-                self.late += 1
-            elif p is None:
-                keys.append(k)
-            else:
-                pkeys.append(k)
-                pls.append(p)
-        self.pending = keep
-        if keys:
-            out.send(keys)
-        if pkeys:
-            out.send(pkeys, pls)
-        self.sent += len(keys) + len(pkeys)
+        n = int(self.qsc[Q_N])
+        keys, pls, flags = (np.empty(n, np.uint32), np.empty(n, np.uint32),
+                            np.empty(n, np.uint8))
+        n = injector_tick(t, self.queue, self.qsc, keys, pls, flags, 0)
+        plain = int(n - flags[:n].sum())
+        out.send(keys[:plain])
+        out.send(keys[plain:n], pls[plain:n])
 
     def end_tick(self, t):
         pass
 
     def pause(self, t):
-        ours = [self.received, self.sent, self.late, self.bad, self.overflow]
+        sent = self.sent + int(self.qsc[Q_SENT])
+        late = self.late + int(self.qsc[Q_LATE])
+        ours = [self.received, sent, late, self.bad, int(self.qsc[Q_OVERFLOW])]
         if self.fec:     # FEC: simulation provenance, then received, sent, incorrect keys,
             ours = ([0] * FEC_SIM_PROVENANCE_WORDS   # incorrect packets, late packets
-                    + [self.received, self.sent, 0, self.bad, self.late])
+                    + [self.received, sent, 0, self.bad, late])
         self.write_provenance(INJECTOR_PROVENANCE_REGION, ours)
