@@ -6,6 +6,12 @@ data packets at the end of the tick and sent as SDP (flags 0x07, tag =
 sends them out through that IP tag; with a stripping tag the host receives
 raw EIEIO (protocols §5.6). sPyNNaker's default is header 0x38nn: KEY_32,
 payload prefix = the timestamp T, then the keys.
+
+A gatherer of the default packets without key translation is one of the batch's
+compiled cores (:mod:`spinn_emu.core.batch`): its deliveries go into a flat buffer
+(``gkeys``, with each key's tick in ``gticks``; ``gsc``: counters) by
+:func:`gatherer_receive`, and :meth:`LivePacketGatherer.flush` sends them, a tick's
+keys at a time, after each compiled call (which may run several fast ticks).
 """
 import numpy as np
 from numba import njit
@@ -21,6 +27,27 @@ from spinn_emu.protocol.sdp import SdpMessage
 LPG_SDP_PORT = 3
 #: FEC 7.4.1 config: word 13 translated_key_right_shift, 14 n_translation_entries
 FEC_TRANSLATION_WORD = 14
+#: keys the compiled gatherer holds between flushes; a compiled call of several ticks
+#: stops once it is half full (batch_run), so only a single tick delivering more than
+#: half of it to one gatherer loses keys (counted as dropped)
+GATHER_CAPACITY = 1 << 18
+# gsc: the buffer's counters
+G_N, G_LOST = range(2)
+N_GSC = 2
+
+
+@njit(cache=True)
+def gatherer_receive(t, keys, gsc, gkeys, gticks):
+    """Tick ``t``'s deliveries ``keys`` into the buffer (the ones beyond its capacity
+    are lost, counted)."""
+    n = gsc[G_N]
+    room = gkeys.shape[0] - n
+    m = min(room, keys.shape[0])
+    for i in range(m):
+        gkeys[n + i] = keys[i]
+        gticks[n + i] = np.uint32(t & 0xFFFFFFFF)
+    gsc[G_N] = n + m
+    gsc[G_LOST] += keys.shape[0] - m
 
 
 @njit(cache=True)
@@ -54,6 +81,8 @@ class LivePacketGatherer(TickKernel):
     name = "gatherer"
     fec = False              # an FEC live_packet_gather binary (docs/spynnaker.md)
     translation = None       # its key translation table: (entries, right shift)
+    #: the default packets' buffer (module doc), in the batch when :attr:`compiled`
+    batch_fields = ("gsc", "gkeys", "gticks")
 
     def initialise(self):
         self.load_system_region(GATHERER_SYSTEM_REGION)
@@ -68,9 +97,21 @@ class LivePacketGatherer(TickKernel):
         self.translation = None
         if self.fec:
             self._load_translation()
+        self.gsc = np.zeros(N_GSC, np.int64)
+        self.gkeys = np.zeros(GATHER_CAPACITY if self.compiled else 1, np.uint32)
+        self.gticks = np.zeros(self.gkeys.size, np.uint32)
         _pack_default(np.zeros(1, np.uint32), 0xFFFFFFFF, 0, 0, LPG_MAX_KEYS,  # load it now
                       np.zeros(10, np.uint8), np.zeros(1, np.int64))
         self.core.log(f"gatherer: EIEIO type {c.packet_type}, tag {c.sdp_tag}\n")
+        self._initialised = True             # (batch_kind: the batch may take it now)
+
+    @property
+    def compiled(self):
+        """Can the batch run it? (The default packets, no key translation.)"""
+        return bool(self.default) and self.translation is None
+
+    def rebound(self):
+        pass
 
     def _load_translation(self):
         """FEC 7.4.1's key translation table (sPyNNaker's live output gives atom ids):
@@ -103,6 +144,10 @@ class LivePacketGatherer(TickKernel):
         return (out & 0xFFFFFFFF).astype(np.uint32)
 
     def receive(self, t, keys, payloads, has_payload):
+        if self.compiled:
+            gatherer_receive(t, np.ascontiguousarray(keys, np.uint32), self.gsc, self.gkeys,
+                             self.gticks)
+            return
         if self.translation is not None:
             keys = self._translate(np.asarray(keys, dtype=np.uint32))
         self.keys.append(keys)
@@ -110,10 +155,15 @@ class LivePacketGatherer(TickKernel):
             self.pls.append(np.where(has_payload != 0, payloads, 0).astype(np.uint32))
 
     def end_tick(self, t):
+        if self.compiled:
+            self.flush()
+            return
         if not self.keys:
             return
         if self.default:
-            self._end_tick_default(t)
+            self._end_tick_default(t, self.keys[0] if len(self.keys) == 1
+                                   else np.concatenate(self.keys))
+            self.keys = []
             return
         keys = np.concatenate(self.keys)
         pls = np.concatenate(self.pls)
@@ -134,10 +184,24 @@ class LivePacketGatherer(TickKernel):
                                       dest >> 8, dest & 0xFF, chip.x, chip.y, data))
             self.n_packets += 1
 
-    def _end_tick_default(self, t):
-        """end_tick for sPyNNaker's default packets, packed in one compiled call."""
-        keys = self.keys[0] if len(self.keys) == 1 else np.concatenate(self.keys)
-        self.keys = []
+    def flush(self):
+        """Send the buffer's keys (several ticks' after a compiled call of several
+        ticks), each tick's as that tick's packets."""
+        n = int(self.gsc[G_N])
+        lost = int(self.gsc[G_LOST])
+        if lost:
+            self.gsc[G_LOST] = 0
+            self.dropped += -(-lost // LPG_MAX_KEYS)        # in packets, as packets_per_tick
+        if not n:
+            return
+        self.gsc[G_N] = 0
+        ticks = self.gticks[:n]
+        cuts = (np.flatnonzero(ticks[1:] != ticks[:-1]) + 1).tolist()
+        for a, b in zip([0] + cuts, cuts + [n]):
+            self._end_tick_default(int(ticks[a]), self.gkeys[a:b])
+
+    def _end_tick_default(self, t, keys):
+        """The default packets of tick ``t``'s ``keys``, packed in one compiled call."""
         c = self.cfg
         n = len(keys)
         self.n_events += n

@@ -1,16 +1,18 @@
 """The live packet gatherer's compiled packing of sPyNNaker's default packets (0x38nn:
 count, 0x38, u32 timestamp, u32 keys) gives the bytes of the protocol's own encoder,
-for any number of keys (split at 62 per packet), with the key mask and shift."""
+for any number of keys (split at 62 per packet), with the key mask and shift; its
+compiled buffer sends several ticks' keys as each tick's packets."""
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+from spinn_emu.core.kernels import gatherer as lg
 from spinn_emu.core.kernels.gatherer import LivePacketGatherer
 from spinn_emu.protocol.eieio import EieioType, encode_key32_timestamp_packets
 
 
-def gatherer(mask=0, shift=0, per_tick=0):
+def gatherer(mask=0, shift=0, per_tick=0, capacity=lg.GATHER_CAPACITY):
     sent = []
     chip = SimpleNamespace(route_sdp=sent.append, x=0, y=0)
     g = LivePacketGatherer.__new__(LivePacketGatherer)
@@ -22,6 +24,9 @@ def gatherer(mask=0, shift=0, per_tick=0):
     g.keys, g.pls = [], []
     g.n_events = g.n_packets = g.dropped = 0
     g.default = True
+    g.gsc = np.zeros(lg.N_GSC, np.int64)
+    g.gkeys = np.zeros(capacity, np.uint32)
+    g.gticks = np.zeros(capacity, np.uint32)
     return g, sent
 
 
@@ -31,8 +36,8 @@ def test_default_packets_are_the_encoders_bytes(n):
     keys = (np.arange(n, dtype=np.uint32) * 2654435761) & 0xFFFFFFFF
     half = n // 2
     z = np.zeros(n, np.uint32)
-    g.receive(7, keys[:half].astype(np.uint32), z[:half], z[:half].astype(np.uint8))
-    g.receive(7, keys[half:].astype(np.uint32), z[half:], z[half:].astype(np.uint8))
+    g.receive(0x12345678, keys[:half].astype(np.uint32), z[:half], z[:half].astype(np.uint8))
+    g.receive(0x12345678, keys[half:].astype(np.uint32), z[half:], z[half:].astype(np.uint8))
     g.end_tick(0x12345678)
     assert [m.data for m in sent] == encode_key32_timestamp_packets(keys, 0x12345678)
     assert g.n_events == n and g.n_packets == len(sent)
@@ -42,7 +47,30 @@ def test_default_packets_are_the_encoders_bytes(n):
 def test_mask_shift_and_packets_per_tick():
     g, sent = gatherer(mask=0xFFFF0000, shift=16, per_tick=1)
     keys = np.arange(100, dtype=np.uint32) * 0x10001
-    g.receive(0, keys, np.zeros(100, np.uint32), np.zeros(100, np.uint8))
+    g.receive(5, keys, np.zeros(100, np.uint32), np.zeros(100, np.uint8))
     g.end_tick(5)
     want = encode_key32_timestamp_packets((keys & 0xFFFF0000) >> 16, 5)
     assert [m.data for m in sent] == want[:1] and g.dropped == len(want) - 1
+
+
+def test_buffer_of_several_ticks_sends_each_ticks_packets():
+    """A compiled call of several fast ticks leaves their keys in the buffer; flush
+    sends tick by tick what end_tick would have sent after each."""
+    g, sent = gatherer()
+    want = []
+    for t, n in ((3, 70), (4, 0), (5, 1), (9, 130)):
+        keys = np.arange(n, dtype=np.uint32) + 1000 * t
+        lg.gatherer_receive(t, keys, g.gsc, g.gkeys, g.gticks)
+        want += encode_key32_timestamp_packets(keys, t) if n else []
+    g.flush()
+    assert [m.data for m in sent] == want and g.gsc[lg.G_N] == 0
+    g.flush()
+    assert len(sent) == len(want)
+
+
+def test_a_full_buffer_loses_keys_counted_as_dropped_packets():
+    g, sent = gatherer(capacity=100)
+    lg.gatherer_receive(1, np.arange(250, dtype=np.uint32), g.gsc, g.gkeys, g.gticks)
+    g.flush()
+    assert [m.data for m in sent] == encode_key32_timestamp_packets(np.arange(100), 1)
+    assert g.dropped == 3 and g.gsc[lg.G_LOST] == 0         # 150 keys: 3 packets of 62
