@@ -7,9 +7,10 @@ board's. Per tick T (chip-and-kernels §3.4, §6):
 
 1. each running tick kernel's timer callback, chip by chip (index order), core
    by core; the packets each chip's cores send are collected in sending order.
-   The neuron and Poisson cores are one compiled batch
-   (:mod:`spinn_emu.core.batch`: one call for all of them); the others (live
-   injector, gatherer) are called in Python;
+   The neuron cores, Poisson sources, live injectors and gatherers are one
+   compiled batch (:mod:`spinn_emu.core.batch`: one call for all of them); the
+   others (an FEC injector's send buffer, a gatherer's other formats) are called
+   in Python;
 2. each local chip's packets are routed over the *whole board* in one compiled
    call: every worker holds every chip's MC table (below), so it follows each
    packet hop by hop with the rule each router applies
@@ -26,7 +27,8 @@ board's. Per tick T (chip-and-kernels §3.4, §6):
    (``--workers 1``) sends nothing;
 4. each local core that packets reached processes them (the batch's in one
    compiled call, the others' ``receive``), then every running core ends the
-   tick (``end_tick``; the batch records as it goes). A chip's deliveries are
+   tick (``end_tick``; the batch records as it goes, and its gatherers' packets
+   are sent after each compiled call). A chip's deliveries are
    taken in the order hop-by-hop routing hands them over
    (:func:`spinn_emu.router.mc.mc_chip_order`): its own chip's packets first,
    then the others' sorted (stably) by hops, then by the arrival links of the
@@ -427,13 +429,13 @@ class TickEngine:
             k = min(k, plan.first_end - 1 - t)
         if k <= 0:
             return False
-        wall = self._run_batch(plan, t, k)
+        wall, k = self._run_batch(plan, t, k)
         self._alone_tick_s += 0.25 * (wall / k - self._alone_tick_s)
         return True
 
     def _run_alone_paced(self):
         """A paced tick of a worker alone on the board, every running core in the
-        batch (no live I/O): the whole tick in one compiled call, as :meth:`_run_alone`
+        batch (live I/O included): the whole tick in one compiled call, as :meth:`_run_alone`
         does in fast pacing, not the three calls and the Python between them of
         :meth:`begin_tick`. The tick in which a core's run ends goes the usual way.
         False if this cannot be done now."""
@@ -451,7 +453,9 @@ class TickEngine:
 
     def _run_batch(self, plan, t, k, paced=False):
         """Ticks ``t .. t + k - 1`` of a lone worker's batch in one compiled call
-        (:meth:`.CoreBatch.run`), counted as the worker's ticks -> its wall time."""
+        (:meth:`.CoreBatch.run`; fewer if its gatherers' buffers fill), counted as the
+        worker's ticks, then what its gatherers hold sent -> (the call's wall time,
+        the ticks run)."""
         if self.session_start is None:
             self.session_start = (time.monotonic(), self.ticks_run)
         if _CAPTURE:
@@ -459,18 +463,20 @@ class TickEngine:
         off, tk, tm, tr = self._board_table()
         tc, tw = _clock(), time.monotonic()
         try:
-            plan.batch.run(t, k, plan.bounds_arr, self._local_arr, self._board_links(), off,
-                           tk, tm, tr, MAX_BOARD_HOPS, self._counters, paced=paced)
+            k = plan.batch.run(t, k, plan.bounds_arr, self._local_arr, self._board_links(),
+                               off, tk, tm, tr, MAX_BOARD_HOPS, self._counters, paced=paced)
         except Exception as e:                      # never lose the board
             what = f"tick {t}" if k == 1 else f"ticks {t}-{t + k - 1}"
             for c, kern in zip(plan.batch.cores, plan.batch.kernels):
                 c.kernel_failed(f"{what}: {e!r}", kern)
         dt = _clock() - tc
-        self.busy["tick"] += dt
+        wall = time.monotonic() - tw
         self.busy["compiled"] += dt
+        plan.batch.flush()
+        self.busy["tick"] += _clock() - tc
         self.ticks_run += k
         self.tick = t + k
-        return time.monotonic() - tw
+        return wall, k
 
     def _count_overrun(self, t, period, cores):
         """Tick ``t`` of a paced session finishing after the next tick's start is an
@@ -833,6 +839,7 @@ class TickEngine:
                 c.kernel_failed(f"tick {t}: {e!r}", k)
             keys = pls = flags = None
         self.busy["compiled"] += _clock() - tc
+        batch.flush()
         batch.alive[:] = 1
         for c, k in live:
             local = t - c.time_base                 # each core counts its own time from 0

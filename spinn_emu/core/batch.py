@@ -1,7 +1,8 @@
 """A worker's compiled cores: one tick's work for all of them in two numba calls.
 
-The neuron cores (``lif``, ``lif_cond``, ``izk``), Poisson sources and spike arrays a
-worker runs are a *batch*. Their state lives in a few flat arrays, one *arena* per
+The neuron cores (``lif``, ``lif_cond``, ``izk``), Poisson sources, spike arrays, live
+injectors and live packet gatherers (of sPyNNaker's default packets) a worker runs
+are a *batch*. Their state lives in a few flat arrays, one *arena* per
 dtype: when the batch is made, every array a kernel names in ``batch_fields`` is copied into
 its arena and the kernel's attribute rebound to that slice (reshaped, still
 C-contiguous), so the kernel object, SC&MP and provenance go on seeing the same
@@ -18,14 +19,17 @@ the number of cores (a numba list of arrays costs ~3 us per call to unbox).
   :func:`spinn_emu.router.mc.mc_route_chips` made, here and on the other
   workers) in routing order (:func:`~spinn_emu.router.mc.mc_chip_order`),
   grouped per core and processed by the batch's cores (spike processing / rate
-  changes); the grouped packets are returned for the cores outside the batch
-  (injector, gatherer), which the engine serves in Python;
+  changes, a gatherer's buffer); the grouped packets are returned for the cores
+  outside the batch, which the engine serves in Python;
 * :func:`batch_run` -- whole ticks (the three steps) of a worker alone on the
   board whose cores are all in the batch, several per call.
 
 Recording goes straight into the cores' pinned SDRAM channels, so nothing of a
-batch core is left for Python at the end of a tick. Kernels with Python per-tick
-work (live I/O) stay outside, with the ``tick``/``receive``/``end_tick``
+batch core is left for Python at the end of a tick but sending what its gatherers
+hold (:meth:`CoreBatch.flush`, after each call: those are UDP datagrams). Injected
+events are queued by the injector's ``on_sdp`` between calls. Kernels with other
+Python per-tick work (an FEC injector's send buffer, a gatherer's other packet
+formats or key translation) stay outside, with the ``tick``/``receive``/``end_tick``
 interface of :mod:`spinn_emu.core.tick_kernel`.
 """
 import logging
@@ -36,6 +40,8 @@ from numba import njit, prange
 
 from spinn_emu.router.mc import FLAG_SHIFT, mc_chip_order, mc_route_chips
 
+from .kernels import gatherer as lg
+from .kernels import injector as li
 from .kernels import neuron_core as nc
 from .kernels import poisson_core as pc
 from .kernels import spike_array as sa
@@ -43,8 +49,10 @@ from .kernels import spike_array as sa
 NEURON = 1
 POISSON = 2
 ARRAY = 3
+INJECTOR = 4
+GATHERER = 5
 # columns of ``cfg`` (one row per batch core, in engine order)
-B_KIND = 0          # NEURON / POISSON / ARRAY
+B_KIND = 0          # NEURON / POISSON / ARRAY / INJECTOR / GATHERER
 B_TIME_BASE = 1     # board tick of the core's local tick 0
 B_CHIP = 2          # slot of the core's chip among the worker's chips
 B_P = 3             # the core's processor number
@@ -54,8 +62,9 @@ N_B = 4
 ARENA_DTYPES = (np.int32, np.uint32, np.uint16, np.uint8, np.int64, np.uint64)
 _ARENA = {np.dtype(d): i for i, d in enumerate(ARENA_DTYPES)}
 log = logging.getLogger("spinn_emu.batch")
-MAX_FIELDS = max(len(nc.NeuronCore.batch_fields), len(pc.PoissonSourceCore.batch_fields),
-                 len(sa.SpikeSourceArrayCore.batch_fields))
+MAX_FIELDS = max(len(k.batch_fields) for k in (
+    nc.NeuronCore, pc.PoissonSourceCore, sa.SpikeSourceArrayCore, li.SpikeInjector,
+    lg.LivePacketGatherer))
 
 # neuron fields (nc.NeuronCore.batch_fields order)
 NF_SC, NF_PARAMS, NF_SYN, NF_STATE, NF_RING, NF_RB_SHIFTS, NF_KEYS, NF_REC = range(8)
@@ -68,10 +77,14 @@ PF_NEXT, PF_COUNTS, PF_KEYS, PF_QUEUE, PF_PK, PF_TK, PF_REC_BUF, PF_REC_CB = ran
 # spike-array fields (sa.SpikeSourceArrayCore.batch_fields order)
 AF_SC, AF_TICKS, AF_SOURCES, AF_KEYS, AF_TK = range(5)
 PF_REC_META = 16
+# injector fields (li.SpikeInjector.batch_fields), gatherer fields (lg.LivePacketGatherer's)
+IF_SC, IF_QUEUE = range(2)
+GF_SC, GF_KEYS, GF_TICKS = range(3)
 
 
 def batch_kind(kernel):
-    """NEURON / POISSON / ARRAY for a started kernel the batch can run, else 0."""
+    """NEURON / POISSON / ARRAY / INJECTOR / GATHERER for a started kernel the batch can
+    run, else 0."""
     if not getattr(kernel, "_initialised", False):
         return 0
     if isinstance(kernel, nc.NeuronCore):
@@ -80,7 +93,22 @@ def batch_kind(kernel):
         return POISSON
     if isinstance(kernel, sa.SpikeSourceArrayCore):
         return ARRAY
+    if isinstance(kernel, li.SpikeInjector) and not kernel.fec:
+        return INJECTOR
+    if isinstance(kernel, lg.LivePacketGatherer) and kernel.compiled:
+        return GATHERER
     return 0
+
+
+def _out_capacity(kind, kernel):
+    """The packets a batch core may send in one tick."""
+    if kind == POISSON:
+        return kernel.n
+    if kind == INJECTOR:
+        return li.MAX_PENDING
+    if kind == GATHERER:
+        return 0
+    return kernel.send_buf.size
 
 
 def _get(obj, path):
@@ -132,7 +160,7 @@ class CoreBatch:
             row[B_TIME_BASE] = c.time_base or 0     # None before its first run: see set_time_bases
             row[B_CHIP] = slot[c.chip.index]
             row[B_P] = c.p
-            self.capacity.append(k.n if row[B_KIND] == POISSON else k.send_buf.size)
+            self.capacity.append(_out_capacity(row[B_KIND], k))
             n_out += self.capacity[-1]
             for f, path in enumerate(k.batch_fields):
                 a = _get(k, path)
@@ -167,6 +195,17 @@ class CoreBatch:
         self.part_one = thread_partition(costs, 1)
         # tick-at-a-time (paced) ticks share the threads only when the batch is heavy
         self.share_paced = self.threads > 1 and sum(costs) >= PACED_THREADS_COST
+        self.gatherers = [(c, k) for c, k, kind in zip(cores, self.kernels, self.cfg[:, B_KIND])
+                          if kind == GATHERER]
+
+    def flush(self):
+        """Send what the batch's gatherers hold (after each compiled call)."""
+        for c, k in self.gatherers:
+            if k.gsc[lg.G_N] or k.gsc[lg.G_LOST]:
+                try:
+                    k.flush()
+                except Exception as e:                  # never lose the board
+                    c.kernel_failed(f"live output: {e!r}", k)
 
     def set_time_bases(self):
         """Take each core's time base (the board tick of its local tick 0, fixed when
@@ -193,9 +232,10 @@ class CoreBatch:
     def run(self, t0, n_ticks, bounds, chips, nb, tab_off, tab_key, tab_mask, tab_route,
             max_hops, counters, paced=False):
         """:func:`batch_run`: ``n_ticks`` whole ticks of a worker alone on the board
-        (``paced``: a paced tick, on the caller's thread unless ``share_paced``)."""
+        (``paced``: a paced tick, on the caller's thread unless ``share_paced``) ->
+        the ticks run (fewer once a gatherer's buffer is half full)."""
         part = self.part if self.share_paced or not paced else self.part_one
-        batch_run(t0, n_ticks, self.cfg, self.dirs, self.alive, part, self.base,
+        return batch_run(t0, n_ticks, self.cfg, self.dirs, self.alive, part, self.base,
                   self.count, bounds, chips, self.n_cores, nb, tab_off, tab_key, tab_mask,
                   tab_route, max_hops, counters, self.out_keys, self.out_payloads,
                   self.out_flags, self.start, *self.arenas)
@@ -264,6 +304,11 @@ def _core_tick(j, t, cfg, dirs, i32, u32, u16, u8, i64, u64, out_keys, out_paylo
     elif cfg[j, B_KIND] == POISSON:
         return _poisson_tick(tl, d, u32, u8, i64, u64, out_keys, out_payloads, out_flags,
                              pos)
+    elif cfg[j, B_KIND] == INJECTOR:
+        return li.injector_tick(tl, _v2(i64, d, IF_QUEUE), _v1(i64, d, IF_SC), out_keys,
+                                out_payloads, out_flags, pos)
+    elif cfg[j, B_KIND] == GATHERER:
+        return pos
     else:
         pos = sa.spike_array_tick(tl, _v1(i64, d, AF_SC), _v1(u32, d, AF_TICKS),
                                   _v1(u32, d, AF_SOURCES), _v1(u32, d, AF_KEYS),
@@ -426,6 +471,20 @@ def _core_receive(j, t, cfg, dirs, alive, keys, payloads, flags, starts, i32, u3
         pc.poisson_core_receive(keys[a:b], payloads[a:b], flags[a:b],
                                 _v1(i64, d, PF_SC), _v2(i64, d, PF_QUEUE),
                                 _v1(i64, d, PF_PK))
+    elif cfg[j, B_KIND] == GATHERER:
+        lg.gatherer_receive(tl, keys[a:b], _v1(i64, d, GF_SC), _v1(u32, d, GF_KEYS),
+                            _v1(u32, d, GF_TICKS))
+
+
+@njit(cache=True)
+def _gatherers_full(cfg, dirs, u32, i64, n):
+    """Would ``n`` more deliveries fill a gatherer's buffer past half?"""
+    for j in range(cfg.shape[0]):
+        if cfg[j, B_KIND] == GATHERER:
+            d = dirs[j]
+            if _v1(i64, d, GF_SC)[lg.G_N] + n > d[GF_KEYS, 1] // 2:
+                return True
+    return False
 
 
 @njit(cache=True)
@@ -485,7 +544,9 @@ def batch_run(t0, n_ticks, cfg, dirs, alive, part, base, count, bounds, chips, n
     no Python between the ticks. With more than one thread in ``part``
     (:func:`thread_partition`) the cores' work is shared among them, two parallel steps
     per tick: the chips' grouping of tick t's deliveries, then each core's receive of
-    tick t followed by its timer callback of tick t + 1."""
+    tick t followed by its timer callback of tick t + 1. Returns the ticks run: fewer
+    than ``n_ticks`` when a tick's deliveries could fill a gatherer's buffer past half
+    (that tick is the last; the caller sends what the buffer holds)."""
     n_slots = chips.shape[0]
     seg = np.empty(n_slots + 1, np.int64)
     threads = part[0] > 2
@@ -509,18 +570,23 @@ def batch_run(t0, n_ticks, cfg, dirs, alive, part, base, count, bounds, chips, n
                 if counts[c, i]:
                     counters[s, i] = np.uint32((np.int64(counters[s, i]) + counts[c, i])
                                                & 0xFFFFFFFF)
+        last = k == n_ticks - 1 or _gatherers_full(cfg, dirs, u32, i64, n)
         if not threads:
             batch_receive(t, cfg, dirs, alive, rows, blocks, chips, n_cores, i32, u32, u16,
                           u8, i64, u64)
-        elif k == n_ticks - 1:
+            if last:
+                return k + 1
+        elif last:
             batch_receive_threads(t, cfg, dirs, alive, part, rows, blocks, chips, n_cores,
                                   i32, u32, u16, u8, i64, u64)
+            return k + 1
         else:
             keys, pls, flags, starts = _group_threads(rows, blocks, chips, n_cores)
             _receive_and_tick_threads(t, cfg, dirs, alive, part, base, count, keys, pls,
                                       flags, starts, i32, u32, u16, u8, i64, u64, out_keys,
                                       out_payloads, out_flags)
             _close_up(base, count, out_keys, out_payloads, out_flags, start)
+    return n_ticks
 
 
 def core_cost(kernel):

@@ -1,10 +1,14 @@
 """A worker's compiled batch of cores (spinn_emu/core/batch.py) does exactly what the
 same kernels do one by one: identical state, counters, recordings and packets, tick
 after tick, for neuron cores and Poisson sources together, with the kernels' arrays
-moved into the batch's arenas (and their pinned recording with them)."""
+moved into the batch's arenas (and their pinned recording with them); live injectors
+and gatherers take and give their packets through it."""
+from types import SimpleNamespace
+
 import numpy as np
 
 from spinn_emu.core.batch import CoreBatch, thread_partition
+from spinn_emu.core.kernels import injector as li
 from host_tools.mapping import rules
 from spinn_emu.router.mc import FLAG_SHIFT, MAX_BOARD_HOPS
 from tests.spinn_emu.core.kernels import test_neuron_core as NC
@@ -179,3 +183,59 @@ def test_heavy_batches_share_paced_ticks_and_give_the_same_state():
     assert s1 == s2 and sum(len(k) for k, _ in s1) > 100
     for x, y in zip(a1, a2):
         assert np.array_equal(x, y)
+
+
+def _live_io_batch(capacity=None):
+    """A batch of a live injector (core 1) and a gatherer (core 3) on one chip whose
+    table sends every packet to core 3; -> (batch, injector, gatherer, sent SDP)."""
+    from tests.spinn_emu.core.kernels import test_gatherer as TG
+    from tests.spinn_emu.core.kernels import test_injector as TI
+    inj = TI.injector()
+    inj.core = SimpleNamespace(chip=SimpleNamespace(), p=1)
+    g, sent = TG.gatherer(**({} if capacity is None else {"capacity": capacity}))
+    for k in (inj, g):
+        k.fec, k._initialised = False, True
+    return CoreBatch([Slot(inj, 1), Slot(g, 3)], [0], 18), inj, g, sent
+
+
+def _run_live(b, t, k):
+    zero = np.zeros(1, np.uint32)
+    to_core_3 = np.array([1 << (6 + 3)], np.uint32)
+    return b.run(t, k, np.array([0, 2], np.int64), np.zeros(1, np.int64),
+                 np.full((1, 6), -1, np.int64), np.array([0, 1], np.int64), zero, zero,
+                 to_core_3, MAX_BOARD_HOPS, np.zeros((1, 32), np.uint32)[:, 4:20])
+
+
+def test_injector_and_gatherer_in_the_batch_send_each_ticks_packets():
+    """Events queued for several ticks go out at their ticks, are routed to the
+    gatherer and leave, after one compiled call of all those ticks, as each tick's
+    own packets (sPyNNaker's 0x38nn, timestamp = the tick)."""
+    from spinn_emu.protocol.eieio import encode_key32_timestamp_packets
+    from tests.spinn_emu.core.kernels import test_injector as TI
+    b, inj, g, sent = _live_io_batch()
+    assert [c.kernel for c, _ in b.gatherers] == [g]
+    TI._queue(inj, [(None, 10, None), (2, 20, None), (2, 21, None), (4, 40, None)])
+    assert _run_live(b, 0, 6) == 6
+    b.flush()
+    want = (encode_key32_timestamp_packets([10], 0) + encode_key32_timestamp_packets([20, 21], 2)
+            + encode_key32_timestamp_packets([40], 4))
+    assert [m.data for m in sent] == want
+    assert inj.qsc[li.Q_SENT] == 4 and g.n_events == 4
+
+
+def test_a_call_of_several_ticks_stops_before_a_gatherer_overflows():
+    """A gatherer holding half its buffer ends the compiled call after that tick;
+    nothing is lost, the next call goes on."""
+    from spinn_emu.protocol.eieio import encode_key32_timestamp_packets
+    from tests.spinn_emu.core.kernels import test_injector as TI
+    b, inj, g, sent = _live_io_batch(capacity=8)
+    TI._queue(inj, [(t, 100 * t + i, None) for t in range(6) for i in range(3)])
+    assert _run_live(b, 0, 6) == 2          # 3 + 3 > 8 / 2: the second tick is the last
+    b.flush()
+    assert _run_live(b, 2, 4) == 2
+    b.flush()
+    assert _run_live(b, 4, 2) == 2
+    b.flush()
+    want = sum((encode_key32_timestamp_packets([100 * t + i for i in range(3)], t)
+                for t in range(6)), [])
+    assert [m.data for m in sent] == want and g.dropped == 0

@@ -111,7 +111,7 @@ def test_a_lone_workers_paced_ticks_are_one_compiled_call_each(chip):
     batch = eng._prepared[1]
     calls = []
     run = batch.run
-    batch.run = lambda *a, **kw: (calls.append((a[0], a[1], kw.get("paced"))), run(*a, **kw))
+    batch.run = lambda *a, **kw: (calls.append((a[0], a[1], kw.get("paced"))), run(*a, **kw))[1]
     core.pending_run_ticks = 10
     _run_to_pause(chip, core, eng)
     assert core.state == CpuState.CPU_STATE_PAUSE and core.kernel.ticks_run == 10
