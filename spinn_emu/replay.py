@@ -64,6 +64,14 @@ def _costs(cap):
     return out
 
 
+def _empty_gatherers(cfg, dirs, arenas):
+    """What the engine's flush does to the gatherers' buffers (the packets unsent)."""
+    i64 = arenas[B.ARENA_DTYPES.index(np.int64)]
+    for j in np.flatnonzero(cfg[:, B.B_KIND] == B.GATHERER):
+        o = dirs[j, B.GF_SC, 0]
+        i64[o:o + 2] = 0
+
+
 def replay(cap, ticks, threads=1):
     """One pass over ``ticks`` ticks -> per-tick seconds of (tick, route, receive)."""
     cfg, dirs = cap["cfg"], cap["dirs"]
@@ -94,6 +102,7 @@ def replay(cap, ticks, threads=1):
                                     *arenas)
         else:
             B.batch_receive(t0 + i, cfg, dirs, alive, rows, blocks, local, 18, *arenas)
+        _empty_gatherers(cfg, dirs, arenas)
         times.append((b - a, c - b, time.perf_counter() - c))
     return times
 
@@ -108,11 +117,12 @@ def replay_run(cap, ticks, per_call=8, threads=1):
     start = np.zeros(len(cfg) + 1, np.int64)
     counters = np.zeros((len(cap["local"]), 32), np.uint32)[:, 8:24]
     a = time.perf_counter()
-    for t in range(cap["tick"], cap["tick"] + ticks, per_call):
-        B.batch_run(t, per_call, cfg, dirs, np.ones(len(cfg), np.uint8), part, base, count,
-                    cap["bounds"],
-                    cap["local"], 18, cap["nb"], off, tk, tm, tr, MAX_BOARD_HOPS, counters,
-                    ok, op, of, start, *arenas)
+    t, end = cap["tick"], cap["tick"] + ticks
+    while t < end:
+        t += B.batch_run(t, min(per_call, end - t), cfg, dirs, np.ones(len(cfg), np.uint8),
+                         part, base, count, cap["bounds"], cap["local"], 18, cap["nb"], off,
+                         tk, tm, tr, MAX_BOARD_HOPS, counters, ok, op, of, start, *arenas)
+        _empty_gatherers(cfg, dirs, arenas)
     return (time.perf_counter() - a) / ticks
 
 

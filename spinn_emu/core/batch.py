@@ -201,7 +201,7 @@ class CoreBatch:
     def flush(self):
         """Send what the batch's gatherers hold (after each compiled call)."""
         for c, k in self.gatherers:
-            if k.gsc[lg.G_N] or k.gsc[lg.G_LOST]:
+            if c.kernel is k and (k.gsc[lg.G_N] or k.gsc[lg.G_LOST]):
                 try:
                     k.flush()
                 except Exception as e:                  # never lose the board
