@@ -77,6 +77,31 @@ def _pack_default(keys, key_mask, key_shift, timestamp, max_keys, out, ends):
     return m
 
 
+@njit(cache=True)
+def gatherer_pack(gsc, gkeys, gticks, key_mask, key_shift, max_keys, out, ends, ticks):
+    """The buffer's keys as the default packets of each tick in turn (what
+    :func:`_pack_default` makes of one tick's keys), packet i ending at ``ends[i]``
+    with its tick in ``ticks[i]``; the buffer is emptied. Returns the packets."""
+    n = gsc[G_N]
+    gsc[G_N] = 0
+    o = 0
+    m = 0
+    a = 0
+    while a < n:
+        t = gticks[a]
+        b = a + 1
+        while b < n and gticks[b] == t:
+            b += 1
+        k = _pack_default(gkeys[a:b], key_mask, key_shift, t, max_keys, out[o:], ends[m:])
+        for i in range(m, m + k):
+            ends[i] += o
+            ticks[i] = t
+        o = ends[m + k - 1]
+        m += k
+        a = b
+    return m
+
+
 class LivePacketGatherer(TickKernel):
     name = "gatherer"
     fec = False              # an FEC live_packet_gather binary (docs/spynnaker.md)
@@ -186,7 +211,7 @@ class LivePacketGatherer(TickKernel):
 
     def flush(self):
         """Send the buffer's keys (several ticks' after a compiled call of several
-        ticks), each tick's as that tick's packets."""
+        ticks), each tick's as that tick's packets, packed in one compiled call."""
         n = int(self.gsc[G_N])
         lost = int(self.gsc[G_LOST])
         if lost:
@@ -194,14 +219,48 @@ class LivePacketGatherer(TickKernel):
             self.dropped += -(-lost // LPG_MAX_KEYS)        # in packets, as packets_per_tick
         if not n:
             return
-        self.gsc[G_N] = 0
-        ticks = self.gticks[:n]
-        cuts = (np.flatnonzero(ticks[1:] != ticks[:-1]) + 1).tolist()
-        for a, b in zip([0] + cuts, cuts + [n]):
-            self._end_tick_default(int(ticks[a]), self.gkeys[a:b])
+        c = self.cfg
+        self.n_events += n
+        n_pk = n + 1        # (at most one packet per key; a tick's packets as many as it needs)
+        out = np.empty(6 * n_pk + 4 * n, np.uint8)
+        ends = np.empty(n_pk, np.int64)
+        ticks = np.empty(n_pk, np.int64)
+        n_pk = gatherer_pack(self.gsc, self.gkeys, self.gticks, c.received_key_mask or 0xFFFFFFFF,
+                             c.key_right_shift, LPG_MAX_KEYS, out, ends, ticks)
+        ends = ends[:n_pk].tolist()
+        starts = [0] + ends[:-1]
+        if c.packets_per_tick:
+            keep = []
+            per = {}
+            for i, t in enumerate(ticks[:n_pk].tolist()):
+                per[t] = per.get(t, 0) + 1
+                if per[t] <= c.packets_per_tick:
+                    keep.append(i)
+            self.dropped += n_pk - len(keep)
+            starts, ends = [starts[i] for i in keep], [ends[i] for i in keep]
+        self._send(out.tobytes(), starts, ends)
+
+    def _send(self, raw, starts, ends):
+        """The packets ``raw[starts[i]:ends[i]]`` as SDP to the Ethernet chip's IP tag
+        (sent by that chip's Ethernet at once when it is this chip: what SC&MP's
+        routing of each would do, without building the messages)."""
+        c = self.cfg
+        chip = self.core.chip
+        dest = c.sdp_dest
+        src = (LPG_SDP_PORT << 5) | self.core.p
+        msg = SdpMessage(0x07, c.sdp_tag, PORT_ETH, src, dest >> 8, dest & 0xFF, chip.x,
+                         chip.y)
+        self.n_packets += len(ends)
+        eth = getattr(chip, "eth", None)
+        if eth is not None and (msg.dest_x, msg.dest_y) == chip.me:
+            eth.send_out_many(msg, [raw[a:e] for a, e in zip(starts, ends)])
+            return
+        for a, e in zip(starts, ends):
+            chip.route_sdp(msg.replace(data=raw[a:e]))
 
     def _end_tick_default(self, t, keys):
-        """The default packets of tick ``t``'s ``keys``, packed in one compiled call."""
+        """The default packets of tick ``t``'s ``keys`` (a gatherer the batch does not
+        run: with key translation), packed in one compiled call."""
         c = self.cfg
         n = len(keys)
         self.n_events += n
@@ -215,16 +274,8 @@ class LivePacketGatherer(TickKernel):
         if c.packets_per_tick and n_pk > c.packets_per_tick:
             self.dropped += n_pk - c.packets_per_tick
             n_pk = c.packets_per_tick
-        raw = out.tobytes()
-        chip = self.core.chip
-        dest = c.sdp_dest
-        src = (LPG_SDP_PORT << 5) | self.core.p
-        a = 0
-        for e in ends[:n_pk].tolist():
-            chip.route_sdp(SdpMessage(0x07, c.sdp_tag, PORT_ETH, src, dest >> 8, dest & 0xFF,
-                                      chip.x, chip.y, raw[a:e]))
-            a = e
-        self.n_packets += n_pk
+        ends = ends[:n_pk].tolist()
+        self._send(out.tobytes(), [0] + ends[:-1], ends)
 
     def _pack(self, t, keys, pls):
         c = self.cfg

@@ -258,14 +258,20 @@ class Ethernet:
         if self.pcap:                   # (getsockname is a syscall: only when capturing)
             self._capture(self.host, sock.getsockname()[1], ip, port, payload)
 
-    def send_out(self, msg):
+    def send_out(self, msg, data=None):
+        """eth_send_msg: ``msg`` (with ``data`` instead of its own, if given) out through
+        its IP tag; False if the tag cannot send."""
         t = msg.tag
         if t >= len(self.tags.tags):
-            return
+            return False
         e = self.tags.tags[t]
         if not e.valid or e.tx_port == 0:
-            return
-        payload = msg.data if e.strip else encode_udp(msg)
+            return False
+        if data is not None and not e.strip:
+            msg = msg.replace(data=data)
+        payload = msg.data if data is None else data
+        if not e.strip:
+            payload = encode_udp(msg)
         sock = self.reverse.get(e.rx_port, self.scp) if e.reverse else self.scp
         self._send(sock, payload, e.ip_str, e.tx_port)
         e.count += 1
@@ -273,6 +279,14 @@ class Ethernet:
             if e.dedupe_key is not None and e.dedupe_key in self.dedupe:
                 self.dedupe[e.dedupe_key][1] = payload
             self.tags.clear(t)
+        return True
+
+    def send_out_many(self, msg, datas):
+        """:meth:`send_out` of ``msg`` with each of ``datas`` in turn (a live gatherer's
+        packets of a tick), as each would be sent on its own."""
+        for data in datas:
+            if not self.send_out(msg, data):
+                return
 
     # --- reverse IP tags ------------------------------------------------------------------
     def open_reverse(self, tag, rx_port):

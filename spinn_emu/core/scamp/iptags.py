@@ -4,6 +4,7 @@ Tags 0-7 are fixed (set by the host, forward or reverse); 8-15 are the
 transient pool that carries SCP replies. A transient tag is freed when its
 reply goes out or after ``tag_tto`` (1 << (tto - 1) x 10 ms).
 """
+import socket
 import time
 from dataclasses import dataclass, field
 
@@ -42,7 +43,7 @@ class IpTagEntry:
 
     @property
     def ip_str(self):
-        return ".".join(str(b) for b in self.ip)
+        return socket.inet_ntoa(self.ip)
 
     def build(self):
         return IpTag.build(dict(ip=self.ip, mac=self.mac, tx_port=self.tx_port,

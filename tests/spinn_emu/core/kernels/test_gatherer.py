@@ -74,3 +74,44 @@ def test_a_full_buffer_loses_keys_counted_as_dropped_packets():
     g.flush()
     assert [m.data for m in sent] == encode_key32_timestamp_packets(np.arange(100), 1)
     assert g.dropped == 3 and g.gsc[lg.G_LOST] == 0         # 150 keys: 3 packets of 62
+
+
+def test_on_the_ethernet_chip_the_packets_go_straight_to_its_ip_tag():
+    """A gatherer on the Ethernet chip hands its packets to that chip's Ethernet at
+    once (SC&MP would route each there); elsewhere each is routed as SDP."""
+    g, routed = gatherer()
+    sent = []
+    g.core.chip.eth = SimpleNamespace(send_out_many=lambda msg, datas: sent.append((msg, datas)))
+    g.core.chip.me = (0, 0)
+    keys = np.arange(70, dtype=np.uint32)
+    lg.gatherer_receive(3, keys, g.gsc, g.gkeys, g.gticks)
+    g.flush()
+    ((msg, datas),) = sent
+    assert datas == encode_key32_timestamp_packets(keys, 3) and not routed
+    assert (msg.tag, msg.dest_port_cpu, msg.srce_port_cpu) == (1, 0xFF, (3 << 5) | 3)
+    g.core.chip.me = (1, 0)                     # not the Ethernet chip: routed
+    lg.gatherer_receive(4, keys, g.gsc, g.gkeys, g.gticks)
+    g.flush()
+    assert [m.data for m in routed] == encode_key32_timestamp_packets(keys, 4)
+
+
+def test_send_out_many_is_send_out_of_each():
+    """Ethernet.send_out_many sends each data as send_out would one message: through a
+    stripping tag the bare data, else the SDP with its header; a transient tag is used
+    once, the rest not sent."""
+    from spinn_emu.consts import IPFLAG_STRIP, IPFLAG_TRANS, IPFLAG_VALID
+    from spinn_emu.core.scamp.eth import Ethernet
+    from spinn_emu.core.scamp.iptags import IpTagEntry, IpTagTable
+    from spinn_emu.protocol.sdp import SdpMessage, encode_udp
+    eth = Ethernet.__new__(Ethernet)
+    eth.tags, eth.reverse, eth.scp, eth.dedupe = IpTagTable(), {}, "scp", {}
+    out = []
+    eth._send = lambda sock, payload, ip, port: out.append((payload, ip, port))
+    msg = SdpMessage(0x07, 1, 0xFF, 3 << 5, 0, 0, 0, 0)
+    for flags, want in ((IPFLAG_VALID | IPFLAG_STRIP, [b"a", b"bc"]),
+                        (IPFLAG_VALID, [encode_udp(msg.replace(data=d)) for d in (b"a", b"bc")]),
+                        (IPFLAG_VALID | IPFLAG_STRIP | IPFLAG_TRANS, [b"a"])):
+        out.clear()
+        eth.tags.tags[1] = IpTagEntry(ip=bytes([10, 0, 0, 7]), tx_port=5000, flags=flags)
+        eth.send_out_many(msg, [b"a", b"bc"])
+        assert out == [(p, "10.0.0.7", 5000) for p in want]
