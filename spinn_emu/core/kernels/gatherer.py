@@ -125,8 +125,13 @@ class LivePacketGatherer(TickKernel):
         self.gsc = np.zeros(N_GSC, np.int64)
         self.gkeys = np.zeros(GATHER_CAPACITY if self.compiled else 1, np.uint32)
         self.gticks = np.zeros(self.gkeys.size, np.uint32)
-        _pack_default(np.zeros(1, np.uint32), 0xFFFFFFFF, 0, 0, LPG_MAX_KEYS,  # load it now
+        # load the compiled calls now (numba's cache), not in a real-time run's tick
+        _pack_default(np.zeros(1, np.uint32), 0xFFFFFFFF, 0, 0, LPG_MAX_KEYS,
                       np.zeros(10, np.uint8), np.zeros(1, np.int64))
+        z64, z32 = np.zeros(2, np.int64), np.zeros(1, np.uint32)
+        gatherer_receive(0, z32, z64, z32.copy(), z32.copy())
+        gatherer_pack(z64, z32, z32.copy(), 0xFFFFFFFF, 0, LPG_MAX_KEYS, np.zeros(10, np.uint8),
+                      z64.copy(), z64.copy())
         self.core.log(f"gatherer: EIEIO type {c.packet_type}, tag {c.sdp_tag}\n")
         self._initialised = True             # (batch_kind: the batch may take it now)
 

@@ -80,6 +80,8 @@ class SpikeInjector(TickKernel):
         self.check_output_region(INJECTOR_PROVENANCE_REGION, "provenance region")
         self.queue = np.zeros((MAX_PENDING, 3), np.int64)   # see the module doc
         self.qsc = np.zeros(N_QSC, np.int64)
+        injector_tick(0, np.zeros((1, 3), np.int64), np.zeros(N_QSC, np.int64),   # load it now
+                      np.zeros(1, np.uint32), np.zeros(1, np.uint32), np.zeros(1, np.uint8), 0)
         self.received = self.sent = self.late = self.bad = 0
         self.now = None
         self.fec = bool(getattr(self.core, "binary", None))
