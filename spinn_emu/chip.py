@@ -248,6 +248,11 @@ class Chip:
         from spinn_emu.core.scamp.route_msg import proc_route_msg
         proc_route_msg(self, msg)
 
+    def route_sdp_many(self, msg, datas):
+        """:meth:`route_sdp` of ``msg`` with each of ``datas`` as its data."""
+        from spinn_emu.core.scamp.route_msg import proc_route_msgs
+        proc_route_msgs(self, msg, datas)
+
     def send_p2p(self, dest, kind, payload, hops=0, src=None):
         """Send a frame toward chip ``dest`` by the P2P table (``src``: the chip it
         came from, when forwarding one); False if unroutable."""

@@ -246,9 +246,8 @@ class LivePacketGatherer(TickKernel):
         self._send(out.tobytes(), starts, ends)
 
     def _send(self, raw, starts, ends):
-        """The packets ``raw[starts[i]:ends[i]]`` as SDP to the Ethernet chip's IP tag
-        (sent by that chip's Ethernet at once when it is this chip: what SC&MP's
-        routing of each would do, without building the messages)."""
+        """The packets ``raw[starts[i]:ends[i]]`` as SDP to the Ethernet chip's IP tag,
+        routed together (their headers are the same)."""
         c = self.cfg
         chip = self.core.chip
         dest = c.sdp_dest
@@ -256,12 +255,7 @@ class LivePacketGatherer(TickKernel):
         msg = SdpMessage(0x07, c.sdp_tag, PORT_ETH, src, dest >> 8, dest & 0xFF, chip.x,
                          chip.y)
         self.n_packets += len(ends)
-        eth = getattr(chip, "eth", None)
-        if eth is not None and (msg.dest_x, msg.dest_y) == chip.me:
-            eth.send_out_many(msg, [raw[a:e] for a, e in zip(starts, ends)])
-            return
-        for a, e in zip(starts, ends):
-            chip.route_sdp(msg.replace(data=raw[a:e]))
+        chip.route_sdp_many(msg, [raw[a:e] for a, e in zip(starts, ends)])
 
     def _end_tick_default(self, t, keys):
         """The default packets of tick ``t``'s ``keys`` (a gatherer the batch does not

@@ -65,3 +65,16 @@ def proc_route_msg(chip, msg):
                 scp_dispatch(chip, msg, cpu)
         else:
             core.on_sdp(msg)
+
+
+def proc_route_msgs(chip, msg, datas):
+    """:func:`proc_route_msg` of ``msg`` with each of ``datas`` as its data, in turn
+    (messages that differ only in their data: a live gatherer's packets of a tick). The
+    decision depends on the header alone, so it is taken once: on the Ethernet chip,
+    PORT_ETH messages go to its IP tag together."""
+    if (msg.dest_x, msg.dest_y) == chip.me and msg.dest_port_cpu == PORT_ETH:
+        if chip.eth is not None:
+            chip.eth.send_out_many(msg, datas)
+        return
+    for data in datas:
+        proc_route_msg(chip, msg.replace(data=data))

@@ -14,7 +14,8 @@ from spinn_emu.protocol.eieio import EieioType, encode_key32_timestamp_packets
 
 def gatherer(mask=0, shift=0, per_tick=0, capacity=lg.GATHER_CAPACITY):
     sent = []
-    chip = SimpleNamespace(route_sdp=sent.append, x=0, y=0)
+    chip = SimpleNamespace(x=0, y=0, route_sdp_many=lambda msg, datas: sent.extend(
+        msg.replace(data=d) for d in datas))
     g = LivePacketGatherer.__new__(LivePacketGatherer)
     g.core = SimpleNamespace(chip=chip, p=3)
     g.cfg = SimpleNamespace(received_key_mask=mask, key_right_shift=shift,
@@ -77,22 +78,32 @@ def test_a_full_buffer_loses_keys_counted_as_dropped_packets():
 
 
 def test_on_the_ethernet_chip_the_packets_go_straight_to_its_ip_tag():
-    """A gatherer on the Ethernet chip hands its packets to that chip's Ethernet at
-    once (SC&MP would route each there); elsewhere each is routed as SDP."""
-    g, routed = gatherer()
-    sent = []
-    g.core.chip.eth = SimpleNamespace(send_out_many=lambda msg, datas: sent.append((msg, datas)))
-    g.core.chip.me = (0, 0)
+    """Messages that differ only in their data are routed together: on the Ethernet
+    chip PORT_ETH ones go to its Ethernet at once (SC&MP would route each there);
+    elsewhere each is routed as SDP on its own."""
+    from spinn_emu.core.scamp.route_msg import proc_route_msgs
+    from spinn_emu.protocol.sdp import SdpMessage
+    g, _ = gatherer()
+    sent, forwarded = [], []
+    chip = SimpleNamespace(me=(0, 0), x=0, y=0, p2p=None,
+                           eth=SimpleNamespace(send_out_many=lambda m, d: sent.append((m, d))),
+                           forward_sdp=lambda m: forwarded.append(m) or True)
+    chip.route_sdp_many = lambda m, d: proc_route_msgs(chip, m, d)
+    g.core.chip = chip
     keys = np.arange(70, dtype=np.uint32)
     lg.gatherer_receive(3, keys, g.gsc, g.gkeys, g.gticks)
     g.flush()
     ((msg, datas),) = sent
-    assert datas == encode_key32_timestamp_packets(keys, 3) and not routed
+    assert datas == encode_key32_timestamp_packets(keys, 3) and not forwarded
     assert (msg.tag, msg.dest_port_cpu, msg.srce_port_cpu) == (1, 0xFF, (3 << 5) | 3)
-    g.core.chip.me = (1, 0)                     # not the Ethernet chip: routed
-    lg.gatherer_receive(4, keys, g.gsc, g.gkeys, g.gticks)
-    g.flush()
-    assert [m.data for m in routed] == encode_key32_timestamp_packets(keys, 4)
+    # another chip's message: routed one by one (here forwarded by P2P)
+    import spinn_emu.core.scamp.route_msg as rm
+    lookup, rm.p2p_lookup = rm.p2p_lookup, lambda table, x, y: 0
+    try:
+        proc_route_msgs(chip, SdpMessage(0x07, 1, 0xFF, 3 << 5, 1, 0, 0, 0), [b"a", b"b"])
+    finally:
+        rm.p2p_lookup = lookup
+    assert [m.data for m in forwarded] == [b"a", b"b"] and len(sent) == 1
 
 
 def test_send_out_many_is_send_out_of_each():
