@@ -286,6 +286,35 @@ def _booted(host):
             pass
 
 
+def _cpu_s(pid):
+    """User + system CPU seconds of process ``pid`` so far (/proc/PID/stat)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def bench_poll_cost(seconds=3.0, rounds=3):
+    """What a host polling the core count costs an idle board: CMD_COUNT to (0, 0) back
+    to back for ``seconds``, ``rounds`` times (what ``wait_for_state`` sends every few
+    ms) -> {"polls", "board_cpu_us_per_poll", "wall_us_per_poll"} per round, the CPU
+    summed over the board's processes."""
+    out = []
+    with private_emulator(progress=say) as host:
+        with _booted(host) as conn:
+            time.sleep(1.0)
+            pids = _board_pids(host)
+            for _ in range(rounds):
+                c0, t0, n = sum(_cpu_s(p) for p in pids), time.monotonic(), 0
+                while time.monotonic() - t0 < seconds:
+                    ctl.count_state(conn, 30, CpuState.CPU_STATE_RUN)
+                    n += 1
+                wall = time.monotonic() - t0
+                cpu = sum(_cpu_s(p) for p in pids) - c0
+                out.append(dict(polls=n, board_cpu_us_per_poll=1e6 * cpu / n,
+                                wall_us_per_poll=1e6 * wall / n))
+    return out
+
+
 def bench_real_time(seconds, rate_events, phases=False, threads=None):
     """The reservoir paced in real time for ``seconds`` with live input (raw EIEIO from a
     plain socket to a reverse IP tag of the injector) and live output (the gatherer's
