@@ -32,6 +32,7 @@ import numpy as np
 
 from spinn_emu.cliutil import OneLineParser
 from spinn_emu.core import batch as B
+from spinn_emu.core.kernels.gatherer import N_GSC
 from spinn_emu.router.mc import MAX_BOARD_HOPS, mc_route_chips
 
 
@@ -69,7 +70,7 @@ def _empty_gatherers(cfg, dirs, arenas):
     i64 = arenas[B.ARENA_DTYPES.index(np.int64)]
     for j in np.flatnonzero(cfg[:, B.B_KIND] == B.GATHERER):
         o = dirs[j, B.GF_SC, 0]
-        i64[o:o + 2] = 0
+        i64[o:o + N_GSC] = 0
 
 
 def replay(cap, ticks, threads=1):
