@@ -110,10 +110,12 @@ PREPARE_DELAY_S = 0.005         # a load's cores reach SYNC0 together: prepare o
 _WILL_RUN = (CpuState.CPU_STATE_SYNC0, CpuState.CPU_STATE_SYNC1, CpuState.CPU_STATE_RUN,
              CpuState.CPU_STATE_PAUSE)
 MAX_OVERRUN_RUNS = 20000        # runs of overrun ticks kept for the debug report
+MAX_TICKLOG = 1 << 20           # paced ticks a session's tick log keeps (SPINN_EMU_TICKLOG)
 STALL_TIMEOUT = 2.0             # a worker silent this long is probed: dead, or waited for
 _EMPTY_REC = np.zeros((0, 4), np.int64)
 _NO_PAIRS = np.zeros((0, 2), "<u4")
 _CAPTURE = os.environ.get("SPINN_EMU_CAPTURE")   # developer aid: see TickEngine._capture
+_TICKLOG = os.environ.get("SPINN_EMU_TICKLOG")   # developer aid: see TickEngine._log_tick
 
 
 def _fine_timer_slack():
@@ -178,6 +180,8 @@ class TickEngine:
         _fine_timer_slack()
         self.overruns = 0
         self._overrun_runs = []       # [monotonic s of the first, ticks]: for the debug report
+        self._ticklog = [] if _TICKLOG else None     # see _log_tick
+        self._last_call = (-1.0, -1.0, -1)           # the last one-call tick: see _run_batch
         self.ticks_run = 0
         # s of CPU per phase, and of it in the batch's two compiled calls
         self.busy = {"tick": 0.0, "route": 0.0, "finish": 0.0, "compiled": 0.0}
@@ -214,6 +218,8 @@ class TickEngine:
                           " ".join(f"{a:.4f}:{n}" for a, n, _ in self._overrun_runs))
         self._overrun_runs = []
         self.busy = dict.fromkeys(self.busy, 0.0)
+        if self._ticklog:
+            self._save_ticklog()
 
     def _warm_up(self):
         """Load the compiled router now, not in the first tick (a real-time run
@@ -387,8 +393,11 @@ class TickEngine:
                     time.sleep(rest)
                     late = time.monotonic() - due
                     self._early = min(EARLY_MAX_S, max(0.0, self._early + 0.1 * late))
-                if not self._run_alone_paced():
-                    self.begin_tick()
+                if self._ticklog is None:
+                    if not self._run_alone_paced():
+                        self.begin_tick()
+                else:
+                    self._log_tick(due)
                 return
             # fast: the ticks that complete at once (no other worker to wait for, or
             # its message already here) run back to back for up to FAST_BURST_S, then
@@ -472,8 +481,11 @@ class TickEngine:
         dt = _clock() - tc
         wall = time.monotonic() - tw
         self.busy["compiled"] += dt
+        tf = _clock()
         plan.batch.flush()
         self.busy["tick"] += _clock() - tc
+        if self._ticklog is not None:
+            self._last_call = (dt, _clock() - tf, int(plan.batch.start[-1]))
         self.ticks_run += k
         self.tick = t + k
         return wall, k
@@ -799,6 +811,25 @@ class TickEngine:
         self.rows = self.blocks = None
         self.board_active = active
         self._finish_tick(rows, blocks, t_fin)
+
+    def _log_tick(self, due):
+        """Developer aid (``SPINN_EMU_TICKLOG=DIR``): a paced tick run and timed, one row
+        of :data:`spinn_emu.ticklog.COLUMNS` (what ``python -m spinn_emu.ticklog DIR``
+        reads: why the overruns happened, docs/performance.md §10)."""
+        ts, tc = time.monotonic(), _clock()
+        self._last_call = (-1.0, -1.0, -1)        # (the three-call path leaves it so)
+        if not self._run_alone_paced():
+            self.begin_tick()
+        if len(self._ticklog) < MAX_TICKLOG:
+            self._ticklog.append((due, ts, time.monotonic(), _clock() - tc) + self._last_call)
+
+    def _save_ticklog(self):
+        path = os.path.join(_TICKLOG, f"worker_{self.w.me}_ticks_{self.ticks_run}.npy")
+        try:
+            np.save(path, np.array(self._ticklog, np.float64))
+        except OSError as e:
+            log.info("worker %d: tick log not written: %s", self.w.me, e)
+        self._ticklog.clear()
 
     def _capture(self, plan):
         """Developer aid (``SPINN_EMU_CAPTURE=DIR``): the batch as it is at the first
