@@ -110,7 +110,7 @@ PREPARE_DELAY_S = 0.005         # a load's cores reach SYNC0 together: prepare o
 _WILL_RUN = (CpuState.CPU_STATE_SYNC0, CpuState.CPU_STATE_SYNC1, CpuState.CPU_STATE_RUN,
              CpuState.CPU_STATE_PAUSE)
 MAX_OVERRUN_RUNS = 20000        # runs of overrun ticks kept for the debug report
-MAX_TICKLOG = 1 << 20           # paced ticks a session's tick log keeps (SPINN_EMU_TICKLOG)
+MAX_TICKLOG = 1 << 18           # paced ticks a session's tick log keeps (SPINN_EMU_TICKLOG)
 STALL_TIMEOUT = 2.0             # a worker silent this long is probed: dead, or waited for
 _EMPTY_REC = np.zeros((0, 4), np.int64)
 _NO_PAIRS = np.zeros((0, 2), "<u4")

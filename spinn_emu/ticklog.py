@@ -3,7 +3,9 @@
 A worker started with ``SPINN_EMU_TICKLOG=DIR`` times every paced tick and writes,
 at the end of each session, ``DIR/worker_W_ticks_N.npy``: one row per tick of
 :data:`COLUMNS` (CLOCK_MONOTONIC seconds and the worker thread's CPU seconds; the
-last three are -1 for a tick that did not take the one-call path). This reads
+last three are -1 for a tick that did not take the one-call path: then ``end`` is
+when the worker's own part of it returned, before any other worker's packets; the
+log is exact for a worker alone on the board, the usual real-time case). This reads
 such files and sorts each run of overrun ticks by what its first tick shows
 (docs/performance.md §10):
 
