@@ -261,15 +261,21 @@ def _probe_gaps(probe):
     return int(n_gaps), float(gap_s), float(gap_max), gaps
 
 
-def _overrun_runs(lines):
+def _overrun_runs(lines, before=None):
     """[(monotonic s, ticks)]: the overrun runs of the board's debug reports in
-    ``lines`` (its output)."""
+    ``lines`` (its output); with ``before``, only their ticks before the session's
+    tick ``before`` (the measured cores' run: a session goes on while live I/O cores
+    still run, its ticks then not in the cores' provenance)."""
     runs = []
     for ln in lines:
         if "overrun runs" in ln:
             for r in ln.split(")")[-1].split():
-                t, n = r.split(":")
-                runs.append((float(t), int(n)))
+                t, n, *first = r.split(":")
+                n = int(n)
+                if before is not None and first:
+                    n = min(n, before - int(first[0]))
+                if n > 0:
+                    runs.append((float(t), n))
     return runs
 
 
@@ -383,10 +389,9 @@ def bench_real_time(seconds, rate_events, phases=False, threads=None):
             for ln in lines:
                 if "ticks in" in ln and phases:
                     say(f"  {ln.removeprefix('spinn_emu: ')}")
-            runs = _overrun_runs(lines)
     overruns = max(q["timer_tic_has_overrun"] for q in prov)
-    explained, unexplained = attribute_overruns(runs, gaps)
     ran = max(q["ticks_run"] for q in prov)
+    explained, unexplained = attribute_overruns(_overrun_runs(lines, before=ran), gaps)
     # lateness of each tick's end as a live-output client sees it: arrival of its first
     # output packet less the earliest consistent schedule (t_start + (T + 1) ms)
     ts = sorted(last_tick)

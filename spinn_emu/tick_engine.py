@@ -182,6 +182,7 @@ class TickEngine:
         self._overrun_runs = []       # [monotonic s of the first, ticks]: for the debug report
         self._ticklog = [] if _TICKLOG else None     # see _log_tick
         self._last_call = (-1.0, -1.0, -1)           # the last one-call tick: see _run_batch
+        self._tick_end = None                        # when _count_overrun last looked
         self.ticks_run = 0
         # s of CPU per phase, and of it in the batch's two compiled calls
         self.busy = {"tick": 0.0, "route": 0.0, "finish": 0.0, "compiled": 0.0}
@@ -214,8 +215,10 @@ class TickEngine:
             if self._overrun_runs:
                 # when the overruns were (CLOCK_MONOTONIC, shared by the machine's
                 # processes): make bench matches them to its stall probe's gaps
-                log.debug("worker %d: overrun runs (monotonic s:ticks) %s", self.w.me,
-                          " ".join(f"{a:.4f}:{n}" for a, n, _ in self._overrun_runs))
+                # (and each run's first tick, counted from the session's first)
+                log.debug("worker %d: overrun runs (monotonic s:ticks:first tick) %s",
+                          self.w.me, " ".join(f"{a:.4f}:{n}:{t - n + 1 - self.tick0}"
+                                              for a, n, t in self._overrun_runs))
         self._overrun_runs = []
         self.busy = dict.fromkeys(self.busy, 0.0)
         if self._ticklog:
@@ -496,7 +499,7 @@ class TickEngine:
         if not period:
             return
         deadline = self.t0 + (t + 1 - self.tick0) * period
-        now = time.monotonic()
+        now = self._tick_end = time.monotonic()
         if now > deadline:
             self.overruns += 1
             runs = self._overrun_runs
@@ -818,10 +821,14 @@ class TickEngine:
         reads: why the overruns happened, docs/performance.md §10)."""
         ts, tc = time.monotonic(), _clock()
         self._last_call = (-1.0, -1.0, -1)        # (the three-call path leaves it so)
+        self._tick_end = None
         if not self._run_alone_paced():
             self.begin_tick()
+        cpu = _clock() - tc
+        # the end the overrun count saw, as it saw it (else: now)
+        end = time.monotonic() if self._tick_end is None else self._tick_end
         if len(self._ticklog) < MAX_TICKLOG:
-            self._ticklog.append((due, ts, time.monotonic(), _clock() - tc) + self._last_call)
+            self._ticklog.append((due, ts, end, cpu) + self._last_call)
 
     def _save_ticklog(self):
         path = os.path.join(_TICKLOG, f"worker_{self.w.me}_ticks_{self.ticks_run}.npy")

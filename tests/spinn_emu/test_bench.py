@@ -24,3 +24,12 @@ def test_overrun_runs_come_from_the_boards_debug_reports():
              "spinn_emu: worker 1: overrun runs (monotonic s:ticks) 14.2500:2"]
     assert _overrun_runs(lines) == [(12.5, 3), (13.001, 1), (14.25, 2)]
     assert _overrun_runs(lines[:1]) == []
+
+
+def test_overrun_runs_after_the_measured_cores_ended_are_left_out():
+    """A run's first tick (from the session's first) lets the bench count only the
+    ticks of the cores whose provenance it reads: live I/O cores run on after them."""
+    lines = ["spinn_emu: worker 0: overrun runs (monotonic s:ticks:first tick) "
+             "12.5000:3:100 13.0010:4:998 13.0100:2:1000"]
+    assert _overrun_runs(lines, before=1000) == [(12.5, 3), (13.001, 2)]
+    assert _overrun_runs(lines) == [(12.5, 3), (13.001, 4), (13.01, 2)]
