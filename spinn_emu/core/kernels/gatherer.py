@@ -108,6 +108,10 @@ class LivePacketGatherer(TickKernel):
     translation = None       # its key translation table: (entries, right shift)
     #: the default packets' buffer (module doc), in the batch when :attr:`compiled`
     batch_fields = ("gsc", "gkeys", "gticks")
+    #: flush's packing room (each gatherer's own, made and grown as a flush needs it)
+    pack_ends = pack_ticks = np.zeros(0, np.int64)
+    pack_out = np.zeros(0, np.uint8)
+    sdp_header = None        # its packets' SDP header, made at the first flush
 
     def initialise(self):
         self.load_system_region(GATHERER_SYSTEM_REGION)
@@ -125,6 +129,7 @@ class LivePacketGatherer(TickKernel):
         self.gsc = np.zeros(N_GSC, np.int64)
         self.gkeys = np.zeros(GATHER_CAPACITY if self.compiled else 1, np.uint32)
         self.gticks = np.zeros(self.gkeys.size, np.uint32)
+        self.sdp_header = None
         # load the compiled calls now (numba's cache), not in a real-time run's tick
         _pack_default(np.zeros(1, np.uint32), 0xFFFFFFFF, 0, 0, LPG_MAX_KEYS,
                       np.zeros(10, np.uint8), np.zeros(1, np.int64))
@@ -226,12 +231,13 @@ class LivePacketGatherer(TickKernel):
             return
         c = self.cfg
         self.n_events += n
-        n_pk = n + 1        # (at most one packet per key; a tick's packets as many as it needs)
-        out = np.empty(6 * n_pk + 4 * n, np.uint8)
-        ends = np.empty(n_pk, np.int64)
-        ticks = np.empty(n_pk, np.int64)
+        if n >= self.pack_ends.size:            # (at most a packet per key, and one)
+            self.pack_ends = np.empty(2 * n + 1, np.int64)
+            self.pack_ticks = np.empty(2 * n + 1, np.int64)
+            self.pack_out = np.empty(10 * (2 * n + 1), np.uint8)
+        ends, ticks = self.pack_ends, self.pack_ticks
         n_pk = gatherer_pack(self.gsc, self.gkeys, self.gticks, c.received_key_mask or 0xFFFFFFFF,
-                             c.key_right_shift, LPG_MAX_KEYS, out, ends, ticks)
+                             c.key_right_shift, LPG_MAX_KEYS, self.pack_out, ends, ticks)
         ends = ends[:n_pk].tolist()
         starts = [0] + ends[:-1]
         if c.packets_per_tick:
@@ -243,19 +249,20 @@ class LivePacketGatherer(TickKernel):
                     keep.append(i)
             self.dropped += n_pk - len(keep)
             starts, ends = [starts[i] for i in keep], [ends[i] for i in keep]
-        self._send(out.tobytes(), starts, ends)
+        self._send(self.pack_out[:ends[-1]].tobytes() if ends else b"", starts, ends)
 
     def _send(self, raw, starts, ends):
         """The packets ``raw[starts[i]:ends[i]]`` as SDP to the Ethernet chip's IP tag,
         routed together (their headers are the same)."""
-        c = self.cfg
-        chip = self.core.chip
-        dest = c.sdp_dest
-        src = (LPG_SDP_PORT << 5) | self.core.p
-        msg = SdpMessage(0x07, c.sdp_tag, PORT_ETH, src, dest >> 8, dest & 0xFF, chip.x,
-                         chip.y)
+        if self.sdp_header is None:
+            c = self.cfg
+            chip = self.core.chip
+            dest = c.sdp_dest
+            self.sdp_header = SdpMessage(0x07, c.sdp_tag, PORT_ETH,
+                                         (LPG_SDP_PORT << 5) | self.core.p, dest >> 8,
+                                         dest & 0xFF, chip.x, chip.y)
         self.n_packets += len(ends)
-        chip.route_sdp_many(msg, [raw[a:e] for a, e in zip(starts, ends)])
+        self.core.chip.route_sdp_many(self.sdp_header, [raw[a:e] for a, e in zip(starts, ends)])
 
     def _end_tick_default(self, t, keys):
         """The default packets of tick ``t``'s ``keys`` (a gatherer the batch does not

@@ -283,10 +283,22 @@ class Ethernet:
 
     def send_out_many(self, msg, datas):
         """:meth:`send_out` of ``msg`` with each of ``datas`` in turn (a live gatherer's
-        packets of a tick), as each would be sent on its own."""
+        packets of a tick), as each would be sent on its own. Through a stripping tag
+        that is not transient (the usual live output) the tag is looked at once."""
+        t = msg.tag
+        e = self.tags.tags[t] if t < len(self.tags.tags) else None
+        if e is None or not e.strip or e.flags & C.IPFLAG_TRANS:
+            for data in datas:
+                if not self.send_out(msg, data):
+                    return
+            return
+        if not e.valid or e.tx_port == 0:
+            return
+        sock = self.reverse.get(e.rx_port, self.scp) if e.reverse else self.scp
+        ip, port, send = e.ip_str, e.tx_port, self._send
         for data in datas:
-            if not self.send_out(msg, data):
-                return
+            send(sock, data, ip, port)
+        e.count += len(datas)
 
     # --- reverse IP tags ------------------------------------------------------------------
     def open_reverse(self, tag, rx_port):

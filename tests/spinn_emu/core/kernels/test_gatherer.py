@@ -110,7 +110,7 @@ def test_send_out_many_is_send_out_of_each():
     """Ethernet.send_out_many sends each data as send_out would one message: through a
     stripping tag the bare data, else the SDP with its header; a transient tag is used
     once, the rest not sent."""
-    from spinn_emu.consts import IPFLAG_STRIP, IPFLAG_TRANS, IPFLAG_VALID
+    from spinn_emu.consts import IPFLAG_REVERSE, IPFLAG_STRIP, IPFLAG_TRANS, IPFLAG_VALID
     from spinn_emu.core.scamp.eth import Ethernet
     from spinn_emu.core.scamp.iptags import IpTagEntry, IpTagTable
     from spinn_emu.protocol.sdp import SdpMessage, encode_udp
@@ -126,3 +126,17 @@ def test_send_out_many_is_send_out_of_each():
         eth.tags.tags[1] = IpTagEntry(ip=bytes([10, 0, 0, 7]), tx_port=5000, flags=flags)
         eth.send_out_many(msg, [b"a", b"bc"])
         assert out == [(p, "10.0.0.7", 5000) for p in want]
+        assert eth.tags.tags[1].count == len(want) or flags & IPFLAG_TRANS
+    # a stripping tag not valid, or with no port, sends nothing (as send_out)
+    for flags, port in ((IPFLAG_STRIP, 5000), (IPFLAG_VALID | IPFLAG_STRIP, 0)):
+        out.clear()
+        eth.tags.tags[1] = IpTagEntry(ip=bytes([10, 0, 0, 7]), tx_port=port, flags=flags)
+        eth.send_out_many(msg, [b"a"])
+        assert out == [] and eth.tags.tags[1].count == 0
+    # a reverse IP tag's output leaves from its own socket
+    eth.reverse = {6000: "rev"}
+    eth._send = lambda sock, payload, ip, port: out.append((sock, payload))
+    eth.tags.tags[1] = IpTagEntry(ip=bytes([10, 0, 0, 7]), tx_port=5000, rx_port=6000,
+                                  flags=IPFLAG_VALID | IPFLAG_STRIP | IPFLAG_REVERSE)
+    eth.send_out_many(msg, [b"a", b"b"])
+    assert out == [("rev", b"a"), ("rev", b"b")]
