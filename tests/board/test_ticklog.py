@@ -23,6 +23,7 @@ TICKS = 300
 def test_a_real_time_session_leaves_its_tick_log(tmp_path, monkeypatch):
     monkeypatch.setenv("SPINN_EMU_TICKLOG", str(tmp_path))
     b = Board(new_host(), booted=True)
+    workers = len(b.workers())
     try:
         with ScpConnection(b.host) as conn:
             m = map_network(lsm_network(seed=5), discover_machine(conn),
@@ -36,10 +37,14 @@ def test_a_real_time_session_leaves_its_tick_log(tmp_path, monkeypatch):
         b.cleanup()
     logs = [np.load(f) for f in sorted(glob.glob(str(tmp_path / "worker_*_ticks_*.npy")))]
     assert logs, "no tick log written"
-    rows = np.concatenate(logs)
-    assert rows.shape[1] == len(COLUMNS) and TICKS - 1 <= rows.shape[0] <= TICKS
-    due, start, end, cpu = rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3]
-    assert np.all(np.diff(due) > 0) and np.all(end >= start) and np.all(cpu >= 0)
-    assert np.allclose(np.diff(due), 0.001)                 # paced at a tick per ms
-    a = overrun_anatomy(rows)
-    assert a["ticks"] == rows.shape[0] and sum(a["by_cause"].values()) == a["runs"]
+    for rows in logs:
+        assert rows.shape[1] == len(COLUMNS) and 0 < rows.shape[0] <= TICKS
+        due, start, end, cpu = rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3]
+        assert np.all(end >= start) and np.all(cpu >= 0)
+        steps = np.diff(due) / 0.001                     # paced at a tick per ms
+        assert np.all(steps > 0.5) and np.allclose(steps, np.round(steps))
+        a = overrun_anatomy(rows)
+        assert a["ticks"] == rows.shape[0] and sum(a["by_cause"].values()) == a["runs"]
+    if workers == 1:
+        # a worker alone on the board paces every tick itself (the log's exact case)
+        assert TICKS - 1 <= logs[0].shape[0] and np.allclose(np.diff(logs[0][:, 0]), 0.001)
