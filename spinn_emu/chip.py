@@ -253,6 +253,11 @@ class Chip:
         from spinn_emu.core.scamp.route_msg import proc_route_msgs
         proc_route_msgs(self, msg, datas)
 
+    def route_sdp_packed(self, msg, raw, ends, n):
+        """:meth:`route_sdp_many` of the packets ``raw[ends[i - 1]:ends[i]]``, i < n."""
+        from spinn_emu.core.scamp.route_msg import proc_route_packed
+        proc_route_packed(self, msg, raw, ends, n)
+
     def send_p2p(self, dest, kind, payload, hops=0, src=None):
         """Send a frame toward chip ``dest`` by the P2P table (``src``: the chip it
         came from, when forwarding one); False if unroutable."""

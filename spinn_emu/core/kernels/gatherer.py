@@ -238,22 +238,26 @@ class LivePacketGatherer(TickKernel):
         ends, ticks = self.pack_ends, self.pack_ticks
         n_pk = gatherer_pack(self.gsc, self.gkeys, self.gticks, c.received_key_mask or 0xFFFFFFFF,
                              c.key_right_shift, LPG_MAX_KEYS, self.pack_out, ends, ticks)
+        if not c.packets_per_tick:
+            # routed packed: on the Ethernet chip sent from one compiled call
+            self.n_packets += n_pk
+            self.core.chip.route_sdp_packed(self._header(), self.pack_out, ends, n_pk)
+            return
+        # at most packets_per_tick of each tick's packets
         ends = ends[:n_pk].tolist()
         starts = [0] + ends[:-1]
-        if c.packets_per_tick:
-            keep = []
-            per = {}
-            for i, t in enumerate(ticks[:n_pk].tolist()):
-                per[t] = per.get(t, 0) + 1
-                if per[t] <= c.packets_per_tick:
-                    keep.append(i)
-            self.dropped += n_pk - len(keep)
-            starts, ends = [starts[i] for i in keep], [ends[i] for i in keep]
+        keep = []
+        per = {}
+        for i, t in enumerate(ticks[:n_pk].tolist()):
+            per[t] = per.get(t, 0) + 1
+            if per[t] <= c.packets_per_tick:
+                keep.append(i)
+        self.dropped += n_pk - len(keep)
+        starts, ends = [starts[i] for i in keep], [ends[i] for i in keep]
         self._send(self.pack_out[:ends[-1]].tobytes() if ends else b"", starts, ends)
 
-    def _send(self, raw, starts, ends):
-        """The packets ``raw[starts[i]:ends[i]]`` as SDP to the Ethernet chip's IP tag,
-        routed together (their headers are the same)."""
+    def _header(self):
+        """The SDP header of this gatherer's packets (made once)."""
         if self.sdp_header is None:
             c = self.cfg
             chip = self.core.chip
@@ -261,8 +265,13 @@ class LivePacketGatherer(TickKernel):
             self.sdp_header = SdpMessage(0x07, c.sdp_tag, PORT_ETH,
                                          (LPG_SDP_PORT << 5) | self.core.p, dest >> 8,
                                          dest & 0xFF, chip.x, chip.y)
+        return self.sdp_header
+
+    def _send(self, raw, starts, ends):
+        """The packets ``raw[starts[i]:ends[i]]`` as SDP to the Ethernet chip's IP tag,
+        routed together (their headers are the same)."""
         self.n_packets += len(ends)
-        self.core.chip.route_sdp_many(self.sdp_header, [raw[a:e] for a, e in zip(starts, ends)])
+        self.core.chip.route_sdp_many(self._header(), [raw[a:e] for a, e in zip(starts, ends)])
 
     def _end_tick_default(self, t, keys):
         """The default packets of tick ``t``'s ``keys`` (a gatherer the batch does not

@@ -29,6 +29,7 @@ import time
 from collections import OrderedDict
 
 from spinn_emu import consts as C
+from spinn_emu.core.scamp import udp_out
 from spinn_emu.core.scamp.iptags import IpTagTable
 from spinn_emu.pcap import PcapWriter
 from spinn_emu.protocol.boot import (BOOT_BLOCK_BYTES, BOOT_MAX_BLOCKS, BOOT_SV_LENGTH,
@@ -101,6 +102,8 @@ class Ethernet:
         self.reverse = {}                        # rx_port -> socket
         self.dedupe = OrderedDict()              # (ip, port, bytes) -> [expiry, reply|None]
         self.pcap = PcapWriter(pcap_path) if pcap_path else None
+        self._sockaddrs = {}                     # (ip, port) -> sockaddr_in (udp_out)
+        udp_out.warm_up()
         self.boot_rx = None
         self.dropped = 0
         chip.sel.register(self.scp, 1, lambda s: self._on_udp(s, C.SCP_PORT))
@@ -299,6 +302,26 @@ class Ethernet:
         for data in datas:
             send(sock, data, ip, port)
         e.count += len(datas)
+
+    def send_out_packed(self, msg, raw, ends, n):
+        """:meth:`send_out_many` of the packets ``raw[ends[i - 1]:ends[i]]`` (i < n; a
+        live gatherer's packing): through a stripping, non-transient tag, with no
+        capture to write, all sent from one compiled call (:mod:`.udp_out`)."""
+        t = msg.tag
+        e = self.tags.tags[t] if t < len(self.tags.tags) else None
+        if (e is None or not e.strip or e.flags & C.IPFLAG_TRANS or self.pcap
+                or not e.valid or e.tx_port == 0):
+            self.send_out_many(msg, udp_out.packed_datas(raw, ends, n))
+            return
+        sock = self.reverse.get(e.rx_port, self.scp) if e.reverse else self.scp
+        key = (e.ip_str, e.tx_port)
+        addr = self._sockaddrs.get(key)
+        if addr is None:
+            addr = self._sockaddrs[key] = udp_out.sockaddr_in(*key)
+        failed = udp_out.send_packets(sock.fileno(), raw, ends, n, addr)
+        if failed:
+            log.debug("send to %s:%d: %d of %d packets failed", *key, failed, n)
+        e.count += n
 
     # --- reverse IP tags ------------------------------------------------------------------
     def open_reverse(self, tag, rx_port):

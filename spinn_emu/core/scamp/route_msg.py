@@ -9,6 +9,7 @@ board, is the last hop of an emulated fixed-route stream (see _fixed_route_hop).
 """
 from spinn_emu.consts import NUM_CPUS, PORT_ETH, CpuState, ScpRc
 from spinn_emu.core.scamp.dispatch import Ctx, err, scp_dispatch
+from spinn_emu.core.scamp.udp_out import packed_datas
 from spinn_emu.router.p2p import P2P_NONE, p2p_lookup
 
 _HALTED = (CpuState.CPU_STATE_DEAD, CpuState.CPU_STATE_PWRDN, CpuState.CPU_STATE_RTE,
@@ -65,6 +66,17 @@ def proc_route_msg(chip, msg):
                 scp_dispatch(chip, msg, cpu)
         else:
             core.on_sdp(msg)
+
+
+def proc_route_packed(chip, msg, raw, ends, n):
+    """:func:`proc_route_msgs` of ``msg`` with each of the packets ``raw[ends[i - 1]:
+    ends[i]]`` (i < n; a live gatherer's packing) as its data: on the Ethernet chip,
+    PORT_ETH ones go to its IP tag packed (``Ethernet.send_out_packed``)."""
+    if (msg.dest_x, msg.dest_y) == chip.me and msg.dest_port_cpu == PORT_ETH:
+        if chip.eth is not None:
+            chip.eth.send_out_packed(msg, raw, ends, n)
+        return
+    proc_route_msgs(chip, msg, packed_datas(raw, ends, n))
 
 
 def proc_route_msgs(chip, msg, datas):

@@ -9,6 +9,7 @@ import pytest
 
 from spinn_emu.core.kernels import gatherer as lg
 from spinn_emu.core.kernels.gatherer import LivePacketGatherer
+from spinn_emu.core.scamp.udp_out import packed_datas
 from spinn_emu.protocol.eieio import EieioType, encode_key32_timestamp_packets
 
 
@@ -16,6 +17,8 @@ def gatherer(mask=0, shift=0, per_tick=0, capacity=lg.GATHER_CAPACITY):
     sent = []
     chip = SimpleNamespace(x=0, y=0, route_sdp_many=lambda msg, datas: sent.extend(
         msg.replace(data=d) for d in datas))
+    chip.route_sdp_packed = lambda msg, raw, ends, n: chip.route_sdp_many(
+        msg, packed_datas(raw, ends, n))
     g = LivePacketGatherer.__new__(LivePacketGatherer)
     g.core = SimpleNamespace(chip=chip, p=3)
     g.cfg = SimpleNamespace(received_key_mask=mask, key_right_shift=shift,
@@ -81,14 +84,16 @@ def test_on_the_ethernet_chip_the_packets_go_straight_to_its_ip_tag():
     """Messages that differ only in their data are routed together: on the Ethernet
     chip PORT_ETH ones go to its Ethernet at once (SC&MP would route each there);
     elsewhere each is routed as SDP on its own."""
-    from spinn_emu.core.scamp.route_msg import proc_route_msgs
+    from spinn_emu.core.scamp.route_msg import proc_route_msgs, proc_route_packed
     from spinn_emu.protocol.sdp import SdpMessage
     g, _ = gatherer()
     sent, forwarded = [], []
-    chip = SimpleNamespace(me=(0, 0), x=0, y=0, p2p=None,
-                           eth=SimpleNamespace(send_out_many=lambda m, d: sent.append((m, d))),
+    eth = SimpleNamespace(send_out_packed=lambda m, r, e, n: sent.append(
+        (m, packed_datas(r, e, n))))
+    chip = SimpleNamespace(me=(0, 0), x=0, y=0, p2p=None, eth=eth,
                            forward_sdp=lambda m: forwarded.append(m) or True)
     chip.route_sdp_many = lambda m, d: proc_route_msgs(chip, m, d)
+    chip.route_sdp_packed = lambda m, r, e, n: proc_route_packed(chip, m, r, e, n)
     g.core.chip = chip
     keys = np.arange(70, dtype=np.uint32)
     lg.gatherer_receive(3, keys, g.gsc, g.gkeys, g.gticks)
@@ -101,9 +106,11 @@ def test_on_the_ethernet_chip_the_packets_go_straight_to_its_ip_tag():
     lookup, rm.p2p_lookup = rm.p2p_lookup, lambda table, x, y: 0
     try:
         proc_route_msgs(chip, SdpMessage(0x07, 1, 0xFF, 3 << 5, 1, 0, 0, 0), [b"a", b"b"])
+        proc_route_packed(chip, SdpMessage(0x07, 1, 0xFF, 3 << 5, 1, 0, 0, 0),
+                          np.frombuffer(b"cde", np.uint8), np.array([1, 3]), 2)
     finally:
         rm.p2p_lookup = lookup
-    assert [m.data for m in forwarded] == [b"a", b"b"] and len(sent) == 1
+    assert [m.data for m in forwarded] == [b"a", b"b", b"c", b"de"] and len(sent) == 1
 
 
 def test_send_out_many_is_send_out_of_each():
