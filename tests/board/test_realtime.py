@@ -20,14 +20,14 @@ from lsm_app.reservoir import lsm_network
 
 pytestmark = [pytest.mark.board, pytest.mark.slow]
 
-# Not met on this 2-core VM (issue 7's real-time target): the machine stalls a
-# busy loop for 2-35 ms some 20 times in 10 s, each stall of X ms costing at
-# least X overrun ticks, and the emulator needs ~0.6 ms of wall time per tick for
-# this network (docs/performance.md), more with live I/O. The test still runs,
-# prints the measured figure and turns into a pass (non-strict xfail) where the
-# machine allows; it becomes strict once the target holds here.
-REAL_TIME_BLOCKED = ("on this 2-core VM: stalls of up to 35 ms and ~0.6 ms per tick for the "
-                     "2000-neuron network, more with live I/O; see docs/performance.md")
+# Not met on this 2-core VM (issue 7's real-time target): one worker runs the
+# network's population bursts in 0.6-1.2 ms of CPU a tick, which overruns
+# (0.02-1.2 % of ticks in 15-30 s runs, few of them explained by machine stalls:
+# docs/performance.md §10). The test still runs, prints the measured figure and
+# turns into a pass (non-strict xfail) where the machine allows; it becomes strict
+# once the target holds here.
+REAL_TIME_BLOCKED = ("on this 2-core VM: the network's bursts take 0.6-1.2 ms of CPU a tick "
+                     "on one worker; see docs/performance.md §10")
 TICKS = 10_000
 APP = 80
 
