@@ -41,6 +41,7 @@ from numba import njit, prange
 from spinn_emu.router.mc import FLAG_SHIFT, mc_chip_order, mc_route_chips
 
 from .kernels import gatherer as lg
+from .kernels.bits import lowest_bit
 from .kernels import injector as li
 from .kernels import neuron_core as nc
 from .kernels import poisson_core as pc
@@ -381,12 +382,9 @@ def _group_places(rows, blocks, chips, n_cores):
         s = slot_of[c]
         for r in range(blocks[j, 2], blocks[j, 3]):
             cores = rows[r, 3] & ((np.int64(1) << n_cores) - 1)
-            p = 0
             while cores:                        # the set bits, lowest first
-                if cores & 1:
-                    starts[s, p + 1] += 1
-                cores >>= 1
-                p += 1
+                starts[s, lowest_bit(cores) + 1] += 1
+                cores &= cores - 1
     total = 0
     for s in range(n_slots):
         starts[s, 0] = total
@@ -414,16 +412,14 @@ def _group_chip(s, rows, blocks, chips, n_cores, starts, keys, payloads, flags):
         word = rows[r, 3]
         flag = np.uint8((word >> FLAG_SHIFT) & 1)
         cores = word & ((np.int64(1) << n_cores) - 1)
-        p = 0
-        while cores:
-            if cores & 1:
-                q = pos[p]
-                pos[p] = q + 1
-                keys[q] = np.uint32(rows[r, 1])
-                payloads[q] = np.uint32(rows[r, 2])
-                flags[q] = flag
-            cores >>= 1
-            p += 1
+        while cores:                            # the set bits, lowest first
+            p = lowest_bit(cores)
+            q = pos[p]
+            pos[p] = q + 1
+            keys[q] = np.uint32(rows[r, 1])
+            payloads[q] = np.uint32(rows[r, 2])
+            flags[q] = flag
+            cores &= cores - 1
 
 
 @njit(cache=True)

@@ -225,12 +225,21 @@ def mc_gather_blocks(rows, blocks, sel):
     return out, ob
 
 
+#: a chip's deliveries come from at most this many blocks (source chips) for the
+#: merge in :func:`mc_chip_order`; more go through a sort
+MERGE_MAX_BLOCKS = 8
+
+
 @njit(cache=True)
 def mc_chip_order(rows, blocks, chip, sel, order_keys, ridx):
     """Chip ``chip``'s deliveries in the order hop-by-hop routing hands them over:
     its blocks arranged own chip first, then by source chip, their rows sorted
     (stably) by the routing order key. Fills ``ridx[:n]`` with row indices; returns n.
-    ``sel``, ``order_keys``: scratch of sufficient size."""
+    ``sel``, ``order_keys``: scratch of sufficient size.
+
+    Each block's rows usually are in order already (one path from each source): then
+    the blocks are merged (the earlier block first on equal keys: what the stable
+    sort gives), else sorted."""
     nsel = 0
     for j in range(blocks.shape[0]):
         if blocks[j, 1] == chip:
@@ -246,6 +255,30 @@ def mc_chip_order(rows, blocks, chip, sel, order_keys, ridx):
                 q -= 1
             sel[q] = j
             nsel += 1
+    n = 0
+    in_order = nsel <= MERGE_MAX_BLOCKS
+    for i in range(nsel):
+        j = sel[i]
+        a, b = blocks[j, 2], blocks[j, 3]
+        n += b - a
+        for r in range(a + 1, b):
+            if rows[r, 0] < rows[r - 1, 0]:
+                in_order = False
+    if in_order:
+        # merge: order_keys[i] is block i's next row
+        for i in range(nsel):
+            order_keys[i] = blocks[sel[i], 2]
+        for out in range(n):
+            best = -1
+            bk = np.int64(0)
+            for i in range(nsel):
+                r = order_keys[i]
+                if r < blocks[sel[i], 3] and (best < 0 or rows[r, 0] < bk):
+                    best = i
+                    bk = rows[r, 0]
+            ridx[out] = order_keys[best]
+            order_keys[best] += 1
+        return n
     n = 0
     for i in range(nsel):
         j = sel[i]

@@ -96,3 +96,54 @@ def test_each_chip_takes_its_own_packets_first_then_by_hops_and_arrival_link():
         links = [int(rows[i, 0] >> 23) & 7 for i in idx[3:n]]
         assert links == sorted(links), "then by the link they arrived on"
         assert counts[chip, LOC_MC] == 3
+
+
+def _stable_order(rows, blocks, chip):
+    """mc_chip_order's order by its definition: the chip's blocks own chip first, then
+    by source, their rows concatenated and sorted stably by the order key."""
+    sel = sorted((j for j in range(len(blocks)) if blocks[j, 1] == chip),
+                 key=lambda j: (-1 if blocks[j, 0] == chip else blocks[j, 0]))
+    cat = [r for j in sel for r in range(blocks[j, 2], blocks[j, 3])]
+    return sorted(cat, key=lambda r: rows[r, 0])            # (sorted() is stable)
+
+
+def test_chip_order_merges_ordered_blocks_and_sorts_the_rest_as_a_stable_sort():
+    """Blocks in order are merged (the earlier block first on equal keys), others and
+    more than MERGE_MAX_BLOCKS blocks sorted: the same order either way."""
+    from spinn_emu.router.mc import MERGE_MAX_BLOCKS
+    rng = np.random.default_rng(3)
+    for trial in range(300):
+        n_src = int(rng.integers(1, MERGE_MAX_BLOCKS + 4))
+        chip = int(rng.integers(0, n_src))
+        rows, blocks = [], []
+        for s in rng.permutation(n_src):
+            for dest in (chip, (chip + 1) % (n_src + 1)):
+                m = int(rng.integers(1, 12))
+                # few distinct keys: ties within and across blocks
+                keys = rng.integers(0, 6, m) << 59 | rng.integers(0, 3, m) << 23
+                if trial % 2:
+                    keys = np.sort(keys, kind="stable")            # the merge path
+                blocks.append([s, dest, len(rows), len(rows) + m])
+                rows += [[k, 0, 0, 0] for k in keys.tolist()]
+        rows, blocks = np.array(rows, np.int64), np.array(blocks, np.int64)
+        sel = np.zeros(len(blocks) + 1, np.int64)
+        ok = np.zeros(len(rows) + 1, np.int64)
+        idx = np.zeros(len(rows) + 1, np.int64)
+        n = mc_chip_order(rows, blocks, chip, sel, ok, idx)
+        assert idx[:n].tolist() == _stable_order(rows, blocks, chip), trial
+
+
+def test_lowest_bit_walks_the_set_bits_lowest_first():
+    from numba import njit
+    from spinn_emu.core.kernels.bits import lowest_bit
+
+    @njit
+    def bits(x):
+        out = []
+        while x:
+            out.append(lowest_bit(x))
+            x &= x - 1
+        return out
+
+    for x in (1, 0b1011000, (1 << 17) | (1 << 6), (1 << 62) | 3):
+        assert bits(np.int64(x)) == [i for i in range(63) if x >> i & 1]
