@@ -1,12 +1,13 @@
 """eth_send_msg's hot path: a tick's live-output packets sent from compiled code.
 
 A live gatherer on the Ethernet chip sends each tick's EIEIO packets through a
-stripping IP tag (protocols §5.6): bare datagrams to one address. In Python that
-was a ``sendto`` call and a dozen attribute lookups per packet, ~50 us of a paced
-tick's CPU (docs/performance.md §10). :func:`send_packets` takes the packed bytes
-and their ends and calls libc's ``sendto`` for each, with ``MSG_DONTWAIT`` (the
-socket is non-blocking anyway: a full send buffer loses the packet, as
-``Ethernet._send`` does), from one compiled call.
+stripping IP tag (protocols §5.6): bare datagrams to one address. In Python each
+was a ``sendto`` call and a dozen attribute lookups (most of a tick's send is the
+kernel's, but the Python per packet was ~5-10 us; docs/performance.md §10).
+:func:`send_packets` takes the packed bytes and their ends and calls libc's
+``sendto`` for each, with ``MSG_DONTWAIT`` (the socket is non-blocking anyway: a
+full send buffer loses the packet, as ``Ethernet._send`` does), from one compiled
+call.
 
 The symbol ``sendto`` is left for the JIT to resolve in the process (libc), so the
 function is cached on disk like the rest.
