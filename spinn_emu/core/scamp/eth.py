@@ -284,18 +284,25 @@ class Ethernet:
             self.tags.clear(t)
         return True
 
+    def _plain_tag(self, tag):
+        """IP tag ``tag`` if it is valid, stripping, not transient and has a port (a
+        live output's usual tag: every packet of a tick goes out the same way), else
+        None."""
+        e = self.tags.tags[tag] if tag < len(self.tags.tags) else None
+        if e is None or not e.valid or not e.strip or e.flags & C.IPFLAG_TRANS \
+                or e.tx_port == 0:
+            return None
+        return e
+
     def send_out_many(self, msg, datas):
         """:meth:`send_out` of ``msg`` with each of ``datas`` in turn (a live gatherer's
-        packets of a tick), as each would be sent on its own. Through a stripping tag
-        that is not transient (the usual live output) the tag is looked at once."""
-        t = msg.tag
-        e = self.tags.tags[t] if t < len(self.tags.tags) else None
-        if e is None or not e.strip or e.flags & C.IPFLAG_TRANS:
+        packets of a tick), as each would be sent on its own; through a plain tag
+        (:meth:`_plain_tag`) the tag is looked at once."""
+        e = self._plain_tag(msg.tag)
+        if e is None:
             for data in datas:
                 if not self.send_out(msg, data):
                     return
-            return
-        if not e.valid or e.tx_port == 0:
             return
         sock = self.reverse.get(e.rx_port, self.scp) if e.reverse else self.scp
         ip, port, send = e.ip_str, e.tx_port, self._send
@@ -305,12 +312,10 @@ class Ethernet:
 
     def send_out_packed(self, msg, raw, ends, n):
         """:meth:`send_out_many` of the packets ``raw[ends[i - 1]:ends[i]]`` (i < n; a
-        live gatherer's packing): through a stripping, non-transient tag, with no
+        live gatherer's packing): through a plain tag (:meth:`_plain_tag`), with no
         capture to write, all sent from one compiled call (:mod:`.udp_out`)."""
-        t = msg.tag
-        e = self.tags.tags[t] if t < len(self.tags.tags) else None
-        if (e is None or not e.strip or e.flags & C.IPFLAG_TRANS or self.pcap
-                or not e.valid or e.tx_port == 0):
+        e = self._plain_tag(msg.tag)
+        if e is None or self.pcap:
             self.send_out_many(msg, udp_out.packed_datas(raw, ends, n))
             return
         sock = self.reverse.get(e.rx_port, self.scp) if e.reverse else self.scp
