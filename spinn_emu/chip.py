@@ -210,6 +210,8 @@ class Chip:
         apps = sr[vcpu + size + VCPU_OFF_APP_ID:vcpu + size * C.NUM_CPUS + VCPU_OFF_APP_ID:size]
         states = sr[vcpu + size + VCPU_OFF_CPU_STATE:
                     vcpu + size * C.NUM_CPUS + VCPU_OFF_CPU_STATE:size]
+        if state not in states:                 # (a host polling for a state not yet here)
+            return 0
         return sum(1 for a, s in zip(apps, states) if s == state and (a & app_mask) == app_id)
 
     # --- timers (the worker's) ------------------------------------------------------

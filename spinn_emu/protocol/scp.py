@@ -5,6 +5,7 @@ optional data. A reply carries ``cmd_rc`` (the return code) and ``seq``, then
 only the argument words the command returns, then data: a bare OK reply is
 4 bytes of SDP data (14 bytes of UDP payload).
 """
+import struct
 from dataclasses import dataclass
 
 from construct import Array, GreedyBytes, Int16ul, Int32ul, Struct, this
@@ -29,8 +30,14 @@ ScpReplyFormat = Struct(
 )
 
 
-# the same formats compiled (about 3x faster; SCP is on every host poll)
-_ScpRequestC = ScpRequestFormat.compile()
+# their fixed words as precompiled structs for the per-message paths (every SCP
+# request and reply, on both sides of every host poll: ~1 us against ~15 us of the
+# compiled construct; tests/spinn_emu/protocol/test_scp.py checks that they are these
+# formats' layouts), the reply's for 0-3 argument words; more words (no command
+# returns them) go through the compiled construct
+_REQ_HDR = struct.Struct("<HHIII")
+_REPLY_HDR = tuple(struct.Struct("<HH" + "I" * n) for n in range(4))
+assert _REQ_HDR.size == SCP_HDR
 _ScpReplyC = ScpReplyFormat.compile()
 
 
@@ -53,9 +60,8 @@ class ScpReply:
 
 
 def encode_request(req):
-    return _ScpRequestC.build(dict(cmd_rc=req.cmd_rc, seq=req.seq, arg1=req.arg1 & 0xFFFFFFFF,
-                                       arg2=req.arg2 & 0xFFFFFFFF, arg3=req.arg3 & 0xFFFFFFFF,
-                                       data=req.data))
+    return _REQ_HDR.pack(req.cmd_rc, req.seq, req.arg1 & 0xFFFFFFFF, req.arg2 & 0xFFFFFFFF,
+                         req.arg3 & 0xFFFFFFFF) + req.data
 
 
 def decode_request(sdp_data):
@@ -66,16 +72,14 @@ def decode_request(sdp_data):
     if len(sdp_data) > SCP_HDR + SDP_BUF_SIZE:
         raise ProtocolError(f"SCP request of {len(sdp_data)} bytes exceeds "
                             f"{SCP_HDR + SDP_BUF_SIZE}")
-    c = _ScpRequestC.parse(sdp_data)
-    return ScpRequest(c.cmd_rc, c.seq, c.arg1, c.arg2, c.arg3, bytes(c.data))
+    return ScpRequest(*_REQ_HDR.unpack_from(sdp_data), bytes(sdp_data[SCP_HDR:]))
 
 
 def encode_reply(rep):
     if len(rep.args) > 3:
         raise ProtocolError(f"an SCP reply carries at most 3 args, not {len(rep.args)}")
-    return _ScpReplyC.build(dict(cmd_rc=rep.rc, seq=rep.seq,
-                                     args=[a & 0xFFFFFFFF for a in rep.args], data=rep.data),
-                                n_args=len(rep.args))
+    return (_REPLY_HDR[len(rep.args)].pack(rep.rc, rep.seq, *(a & 0xFFFFFFFF for a in rep.args))
+            + rep.data)
 
 
 def decode_reply(sdp_data, n_args=0):
@@ -84,6 +88,9 @@ def decode_reply(sdp_data, n_args=0):
     if len(sdp_data) < need:
         raise ProtocolError(f"SCP reply of {len(sdp_data)} bytes is shorter than the "
                             f"{need} bytes of cmd_rc, seq and {n_args} args")
+    if n_args <= 3:
+        rc, seq, *args = _REPLY_HDR[n_args].unpack_from(sdp_data)
+        return ScpReply(rc, seq, tuple(args), bytes(sdp_data[need:]))
     c = _ScpReplyC.parse(sdp_data, n_args=n_args)
     return ScpReply(c.cmd_rc, c.seq, tuple(c.args), bytes(c.data))
 
@@ -133,8 +140,7 @@ def split_reply_header(sdp_data):
     """(return code, seq) of an SCP reply's first 4 bytes (ProtocolError if short)."""
     if len(sdp_data) < 4:
         raise ProtocolError(f"SCP reply of {len(sdp_data)} bytes has no cmd_rc and seq")
-    c = ScpReplyFormat.parse(sdp_data[:4], n_args=0)
-    return c.cmd_rc, c.seq
+    return _REPLY_HDR[0].unpack_from(sdp_data)
 
 
 # --- CMD_IPTAG (protocols §3.4.4) ---------------------------------------------

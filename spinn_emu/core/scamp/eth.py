@@ -215,28 +215,27 @@ class Ethernet:
             self.dropped += 1
             return
         me = self.chip
-        if msg.flags & C.SDPF_SUM:                # proc_route_msg: SDPF_SUM is cleared
-            msg = msg.replace(flags=msg.flags & ~C.SDPF_SUM)
+        flags = msg.flags & ~C.SDPF_SUM & 0xFF    # proc_route_msg: SDPF_SUM is cleared
         dest_x, dest_y = msg.dest_x, msg.dest_y
         if msg.dest_addr == 0xFFFF:
             dest_x, dest_y = me.x, me.y
-        msg = msg.replace(dest_x=dest_x, dest_y=dest_y, srce_x=me.x, srce_y=me.y)
+        tag = msg.tag
         key = None
-        if msg.flags & C.SDPF_REPLY:
+        if flags & C.SDPF_REPLY:
             key = (ip, port, bytes(data[2:]))
             seen = self.dedupe.get(key)
             if seen is not None and seen[0] > time.monotonic():
                 if seen[1] is not None:
                     self._send(self.scp, seen[1], ip, port)
                 return
-            if msg.tag == C.TAG_NONE:
-                t = self.tags.new_transient(bytes(int(o) for o in ip.split(".")), port, key)
-                if t is None:
+            if tag == C.TAG_NONE:
+                tag = self.tags.new_transient(bytes(int(o) for o in ip.split(".")), port, key)
+                if tag is None:
                     self.dropped += 1            # all 8 pool tags busy: SC&MP drops it
                     return
-                msg = msg.replace(tag=t)
             self.dedupe[key] = [time.monotonic() + RETRY_WINDOW, None]
-        me.route_sdp(msg)
+        me.route_sdp(SdpMessage(flags, tag, msg.dest_port_cpu, msg.srce_port_cpu, dest_x,
+                                dest_y, me.x, me.y, msg.data, msg.pad))
 
     def _reverse_in(self, rx_port, data, ip, port):
         for t in range(C.TAG_FIXED_SIZE):

@@ -208,6 +208,39 @@ def test_round_trip_random():
         assert decode_reply(encode_reply(rep), n) == rep
 
 
+def test_precompiled_words_are_the_construct_definitions():
+    """encode/decode go through precompiled structs (both sides of every host poll);
+    they must be ScpRequestFormat / ScpReplyFormat to the byte, both ways."""
+    from spinn_emu.protocol.scp import ScpReplyFormat, ScpRequestFormat, split_reply_header
+    rng = random.Random(11)
+    for _ in range(300):
+        w = dict(cmd_rc=rng.randrange(65536), seq=rng.randrange(65536),
+                 arg1=rng.getrandbits(32), arg2=rng.getrandbits(32), arg3=rng.getrandbits(32),
+                 data=bytes(rng.randrange(256) for _ in range(rng.randrange(40))))
+        req = ScpRequest(w["cmd_rc"], w["seq"], w["arg1"], w["arg2"], w["arg3"], w["data"])
+        raw = ScpRequestFormat.build(w)
+        assert encode_request(req) == raw
+        assert decode_request(raw) == req
+        n = rng.randrange(4)
+        args = [rng.getrandbits(32) for _ in range(n)]
+        raw = ScpReplyFormat.build(dict(cmd_rc=w["cmd_rc"], seq=w["seq"], args=args,
+                                        data=w["data"]), n_args=n)
+        rep = ScpReply(w["cmd_rc"], w["seq"], tuple(args), w["data"])
+        assert encode_reply(rep) == raw
+        assert decode_reply(raw, n) == rep
+        assert split_reply_header(raw) == (w["cmd_rc"], w["seq"])
+
+
+def test_out_of_range_words_are_refused():
+    """As the compiled construct formats refused them (struct.error)."""
+    with pytest.raises(struct.error):
+        encode_request(ScpRequest(1 << 16, 0))
+    with pytest.raises(struct.error):
+        encode_reply(ScpReply(0x80, -1))
+    with pytest.raises(TypeError):
+        encode_request(ScpRequest(1, 0, data=5))
+
+
 def test_args_are_masked_to_u32():
     raw = encode_request(ScpRequest(2, 0, -1, 1 << 32, 0))
     assert struct.unpack_from("<3I", raw, 4) == (0xFFFFFFFF, 0, 0)
