@@ -87,6 +87,11 @@ N_CF = 6
 # numba: spike processing
 # ---------------------------------------------------------------------------
 
+#: spikes between a row's prefetch and its processing in pass 2 (the Sharp 2012 batch's
+#: receive: 8 -> 505-728 us a tick, 24-48 -> 502-513, 96 -> 603-643; docs/performance.md §11)
+AHEAD = 32
+
+
 @njit(cache=True)
 def _receive(t, keys, payloads, has_payload, pt, al, row_off, row_words, ring, cf, k,
              in_buf):
@@ -103,8 +108,10 @@ def _receive(t, keys, payloads, has_payload, pt, al, row_off, row_words, ring, c
     into slot ``(t - lateness + delay) mod D`` with uint16 saturation.
 
     Two passes, the same result as the C's one spike at a time: pass 1 fills the input
-    buffer (``in_buf``) and prefetches each spike's rows, so that the rows' cache
-    misses overlap; pass 2 processes the rows.
+    buffer (``in_buf``) and prefetches each spike's row offsets; pass 2 processes the
+    rows, prefetching those of the spike ``AHEAD`` on (the first ``AHEAD`` at the end of
+    pass 1), so that the rows' cache misses overlap each other and the work, and no
+    prefetch waits for an offset still in memory.
     When the table is ordered (``CF_PT_ORDERED``: see :func:`pop_table_ordered`) the
     binary search can only find the entry the last spike matched if the spike matches
     it, so that entry is tried first (spikes of one source come together).
@@ -181,12 +188,27 @@ def _receive(t, keys, payloads, has_payload, pt, al, row_off, row_words, ring, c
         n_buf += 1
         for j in range(pt[2, pos], pt[2, pos] + pt[3, pos]):
             if al[0, j] and nid < al[2, j]:
+                prefetch(row_off, al[1, j] + nid)
+    # the first AHEAD spikes' rows
+    for m in range(min(n_buf, AHEAD)):
+        pos = in_buf[0, m]
+        nid = in_buf[1, m]
+        for j in range(pt[2, pos], pt[2, pos] + pt[3, pos]):
+            if al[0, j] and nid < al[2, j]:
                 r = al[1, j] + nid
                 prefetch(row_words, row_off[r])
                 prefetch(row_words, row_off[r + 1] - 1)
     # pass 2: each buffered spike's rows
     last_row = np.int64(-1)      # a new DMA chain: nothing in the row buffer yet
     for m in range(n_buf):
+        if m + AHEAD < n_buf:    # the rows of the spike AHEAD on
+            pos = in_buf[0, m + AHEAD]
+            nid = in_buf[1, m + AHEAD]
+            for j in range(pt[2, pos], pt[2, pos] + pt[3, pos]):
+                if al[0, j] and nid < al[2, j]:
+                    r = al[1, j] + nid
+                    prefetch(row_words, row_off[r])
+                    prefetch(row_words, row_off[r + 1] - 1)
         pos = in_buf[0, m]
         nid = in_buf[1, m]
         colour_mask = (np.int64(1) << pt[4, pos]) - 1
