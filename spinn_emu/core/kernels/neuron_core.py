@@ -240,13 +240,24 @@ def _receive(t, keys, payloads, has_payload, pt, al, row_off, row_words, ring, c
                 a = row_off[r]
                 b = row_off[r + 1]
                 n_pre += b - a
-                for q in range(a, b):
+                # (indices unsigned: no negative-index wraparound in the hottest lines)
+                if colour_delay == 0:
+                    # on time: no synapse's delay can have passed (d <= 0 never holds)
+                    for q in range(np.uint64(a), np.uint64(b)):
+                        w = np.int64(row_words[q])
+                        idx = np.uint64((w + masked_time) & rb_mask)
+                        acc = np.int64(ring[idx]) + (w >> 16)
+                        if acc & 0x10000:
+                            acc = 0xFFFF
+                            n_sat += 1
+                        ring[idx] = acc
+                    continue
+                for q in range(np.uint64(a), np.uint64(b)):
                     w = np.int64(row_words[q])
                     d = w & dms
                     if d != 0 and d <= colour_delay_shifted:
                         n_skipped += 1
                         continue
-                    # unsigned: no negative-index wraparound in the hottest line
                     idx = np.uint64((w + masked_time) & rb_mask)
                     acc = np.int64(ring[idx]) + (w >> 16)
                     if acc & 0x10000:
