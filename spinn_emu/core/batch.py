@@ -375,16 +375,26 @@ def _group_places(rows, blocks, chips, n_cores):
     slot_of = np.full(1 + max(chips.max() if n_slots else 0, 0), -1, np.int64)
     for s in range(n_slots):
         slot_of[chips[s]] = s
+    all_cores = (np.int64(1) << n_cores) - 1
     for j in range(blocks.shape[0]):           # deliveries per core of each chip
         c = blocks[j, 1]
         if c >= slot_of.shape[0] or slot_of[c] < 0:
             continue
         s = slot_of[c]
-        for r in range(blocks[j, 2], blocks[j, 3]):
-            cores = rows[r, 3] & ((np.int64(1) << n_cores) - 1)
-            while cores:                        # the set bits, lowest first
-                starts[s, lowest_bit(cores) + 1] += 1
-                cores &= cores - 1
+        # rows in runs of one core set (a chip's cores mostly all take a source's
+        # packets): each run's cores counted once, with the run's length
+        run = np.int64(0)
+        n_run = np.int64(0)
+        for r in range(blocks[j, 2], blocks[j, 3] + 1):
+            cores = rows[r, 3] & all_cores if r < blocks[j, 3] else np.int64(-1)
+            if cores == run:
+                n_run += 1
+                continue
+            while run:                          # the set bits, lowest first
+                starts[s, lowest_bit(run) + 1] += n_run
+                run &= run - 1
+            run = cores
+            n_run = 1
     total = 0
     for s in range(n_slots):
         starts[s, 0] = total

@@ -239,3 +239,37 @@ def test_a_call_of_several_ticks_stops_before_a_gatherer_overflows():
     want = sum((encode_key32_timestamp_packets([100 * t + i for i in range(3)], t)
                 for t in range(6)), [])
     assert [m.data for m in sent] == want and g.dropped == 0
+
+
+def test_grouping_counts_runs_of_one_core_set_as_each_delivery():
+    """_group_places counts a run of rows with one core set once (the usual case: a
+    chip's cores all take a source's packets); the places must be those of counting
+    every delivery, whatever the runs, blocks and chips."""
+    from spinn_emu.core.batch import _group, _group_places
+    rng = np.random.default_rng(3)
+    chips = np.array([0, 2, 5], np.int64)
+    for _ in range(50):
+        sets = rng.integers(0, 1 << 18, 3)
+        rows, blocks, a = [], [], 0
+        for src in range(3):
+            for dst in (0, 2, 5, 7):                     # 7: not a local chip
+                n = int(rng.integers(0, 30))
+                for i in range(n):
+                    cores = int(sets[rng.integers(0, 3)]) if rng.random() < 0.8 \
+                        else int(rng.integers(0, 1 << 18))
+                    rows.append((i, int(rng.integers(0, 1 << 32)), 0, cores))
+                blocks.append((src, dst, a, a + n))
+                a += n
+        rows = np.array(rows or np.zeros((0, 4)), np.int64).reshape(-1, 4)
+        blocks = np.array(blocks, np.int64)
+        starts = _group_places(rows, blocks, chips, 18)[3]
+        want = np.zeros((3, 19), np.int64)
+        for src, dst, lo, hi in blocks:
+            if dst in chips:
+                s = int(np.flatnonzero(chips == dst)[0])
+                for r in range(lo, hi):
+                    for p in range(18):
+                        want[s, p + 1] += (rows[r, 3] >> p) & 1
+        assert np.array_equal(np.diff(starts, axis=1), want[:, 1:])
+        keys, _, _, st = _group(rows, blocks, chips, 18)
+        assert len(keys) == want.sum()
