@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.installed
 # One directory per state of the sources: numba checks only the file of a cached
 # function, not those of the functions it calls (a batch call would keep running a
 # kernel that was since changed).
-SRC_HASH := $(shell cat $$(find spinn_emu -name '*.py' | sort) 2>/dev/null | sha1sum | cut -c1-12)
+SRC_HASH := $(shell cat $$(find spinn_emu -name '*.py' | LC_ALL=C sort) 2>/dev/null | sha1sum | cut -c1-12)
 export NUMBA_CACHE_DIR := $(CURDIR)/.numba_cache/$(SRC_HASH)
 
 .PHONY: demo test bench bench-spynnaker emu clean
