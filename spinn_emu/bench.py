@@ -137,13 +137,25 @@ def _boot_time(host):
     raise RuntimeError(f"the board at {host} did not boot within 30 s")
 
 
-def run_once(conn, machine, app_id, ticks):
+#: a fast run's end is polled for from this share of the expected wall time on
+POLL_FROM = 0.8
+
+
+def run_once(conn, machine, app_id, ticks, expect_s=None):
+    """One fast run of the reservoir: load, SYNC0, wait for every core's PAUSE ->
+    (wall s, spikes, mean rate). The host sleeps through ``POLL_FROM`` of ``expect_s``
+    (the last run's wall time) and only then polls CMD_COUNT every 5 ms (the default 50
+    ms would add up to 25 us per tick at 2000 ticks): polled throughout, the board
+    runs 10-30 % slower on 2 cores (docs/performance.md §11), as sPyNNaker, which
+    sleeps through a run before it polls, never sees it. A run quicker than expected
+    is measured late, never early."""
     net = lsm_network(seed=1)
     m = map_network(net, machine, pacing=L.PACING_FAST, run_ticks=ticks)
     n = app.load(conn, m, app_id)
     t0 = time.monotonic()
     ctl.send_signal(conn, Signal.SIG_SYNC0, app_id)
-    # polled every 5 ms (the default 50 ms would add up to 25 us per tick at 2000 ticks)
+    if expect_s:
+        time.sleep(POLL_FROM * expect_s)
     ctl.wait_for_state(conn, app_id, CpuState.CPU_STATE_PAUSE, n, timeout=600, poll=0.005)
     wall = time.monotonic() - t0
     n_spikes = len(app.spikes(conn, m, "exc")) + len(app.spikes(conn, m, "inh"))
@@ -177,8 +189,11 @@ def bench_emulator(workers, repeats, seconds, phases=False, threads=None):
         boot_s, ready_s = _boot_time(host)
         with ScpConnection(host) as conn, _PeakRss(pids) as rss:
             machine = discover_machine(conn)
+            # one run not counted: the first estimate of a run's wall time
+            expect, _, _ = run_once(conn, machine, 39, ticks)
             for i in range(repeats):
-                wall, n_spikes, rate = run_once(conn, machine, 40 + i, ticks)
+                wall, n_spikes, rate = run_once(conn, machine, 40 + i, ticks, expect)
+                expect = wall
                 walls.append(wall / seconds)
                 rates.append(rate)
                 spikes.add(n_spikes)
@@ -193,7 +208,8 @@ def bench_emulator(workers, repeats, seconds, phases=False, threads=None):
                 peak_rss_mb=rss.peak, spikes=sorted(spikes),
                 command=f"spinn_emu boot{f' --workers {workers}' if workers else ''}"
                         f"{f' --threads {threads}' if threads else ''} + "
-                        f"host_tools.mapping, {ticks} ticks, fast pacing")
+                        f"host_tools.mapping, {ticks} ticks, fast pacing, the end polled "
+                        f"from {POLL_FROM:.0%} of the last run's time")
 
 
 # --- real time ----------------------------------------------------------------------------
@@ -642,7 +658,11 @@ def report(rows, args, path, rt=None, lio=None, sharp=None, load=None):
         f"{args.repeats} runs each. Wall seconds per biological second (median, min-max); "
         f"ratio = that / the emulator with its default workers and threads (below 1: faster "
         f"than it); `--threads` shares a worker's cores among its threads in fast pacing "
-        f"(docs/performance.md §7).", "",
+        f"(docs/performance.md §7). The emulator's runs are timed from SYNC0 to the host "
+        f"seeing every core in PAUSE; the host sleeps through {POLL_FROM:.0%} of the "
+        f"last run's time (one run before each configuration's, not counted, gives the "
+        f"first) and then polls every 5 ms: polled throughout, the board runs 10-30 % "
+        f"slower on 2 cores (docs/performance.md §11).", "",
         "| configuration | wall s per bio s | min-max | ratio | mean rate (Hz) | build s |",
         "|---|---|---|---|---|---|"]
     for r in rows:
