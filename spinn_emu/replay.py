@@ -99,10 +99,10 @@ def replay(cap, ticks, threads=1):
                                          tk, tm, tr, MAX_BOARD_HOPS)
         c = time.perf_counter()
         if threads > 1:
-            B.batch_receive_threads(t0 + i, cfg, dirs, alive, part, rows, blocks, local, 18,
+            B.batch_receive_threads(t0 + i, cfg, dirs, alive, part, rows, blocks, local,
                                     *arenas)
         else:
-            B.batch_receive(t0 + i, cfg, dirs, alive, rows, blocks, local, 18, *arenas)
+            B.batch_receive(t0 + i, cfg, dirs, alive, rows, blocks, local, *arenas)
         _empty_gatherers(cfg, dirs, arenas)
         times.append((b - a, c - b, time.perf_counter() - c))
     return times
@@ -121,7 +121,7 @@ def replay_run(cap, ticks, per_call=8, threads=1):
     t, end = cap["tick"], cap["tick"] + ticks
     while t < end:
         t += B.batch_run(t, min(per_call, end - t), cfg, dirs, np.ones(len(cfg), np.uint8),
-                         part, base, count, cap["bounds"], cap["local"], 18, cap["nb"], off,
+                         part, base, count, cap["bounds"], cap["local"], cap["nb"], off,
                          tk, tm, tr, MAX_BOARD_HOPS, counters, ok, op, of, start, *arenas)
         _empty_gatherers(cfg, dirs, arenas)
     return (time.perf_counter() - a) / ticks

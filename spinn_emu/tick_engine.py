@@ -81,12 +81,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from spinn_emu.consts import NUM_CPUS, CpuState
-from spinn_emu.core.batch import CoreBatch, batch_kind
+from spinn_emu.core.batch import CoreBatch, batch_kind, chip_orders
 from spinn_emu.core.tick_kernel import PacketSink
 from spinn_emu.fabric import TO_WORKER, FrameKind, pack_frame
 from spinn_emu.router.diagnostics import COUNTER_WORDS, EXT_MC
-from spinn_emu.router.mc import (MAX_BOARD_HOPS, compact_table, mc_gather_blocks,
-                                 mc_route_chips)
+from spinn_emu.router.mc import (FLAG_SHIFT, MAX_BOARD_HOPS, compact_table,
+                                 mc_gather_blocks, mc_route_chips)
 
 log = logging.getLogger("spinn_emu.tick")
 _clock = time.thread_time
@@ -273,7 +273,7 @@ class TickEngine:
             batch.set_time_bases()
             self._prepared = None
         else:
-            batch = CoreBatch(in_batch, self.local, NUM_CPUS)
+            batch = CoreBatch(in_batch, self.local)
         # per chip slot: the batch's rows of its cores (they are in chip order)
         slot_of = {c: i for i, c in enumerate(self.local)}
         bounds = np.zeros(len(self.local) + 1, np.int64)
@@ -314,7 +314,7 @@ class TickEngine:
                         and c.state in _WILL_RUN):
                     key.append((c, k))
         if key and (self._prepared is None or self._prepared[0] != key):
-            self._prepared = (key, CoreBatch([c for c, _ in key], self.local, NUM_CPUS))
+            self._prepared = (key, CoreBatch([c for c, _ in key], self.local))
 
     def kick(self, t0, sync=0):
         """A SYNC (or CONT) signal, carried by flood ``sync``: cores may have started
@@ -870,23 +870,28 @@ class TickEngine:
         else:
             live, cores = plan.py, plan.cores
         tc = _clock()
+        order = None
         try:
-            keys, pls, flags, starts = batch.receive(t, rows, blocks, self._local_arr)
+            batch.receive(t, rows, blocks, self._local_arr)
+            if live:                # the Python cores' packets: the same routing order
+                order, cstart = chip_orders(rows, blocks, self._local_arr)
         except Exception as e:
             for c, k in zip(batch.cores, batch.kernels):
                 c.kernel_failed(f"tick {t}: {e!r}", k)
-            keys = pls = flags = None
         self.busy["compiled"] += _clock() - tc
         batch.flush()
         batch.alive[:] = 1
         for c, k in live:
             local = t - c.time_base                 # each core counts its own time from 0
             try:
-                if keys is not None:
-                    s = plan.slot_of[c.chip.index]
-                    a, z = int(starts[s, c.p]), int(starts[s, c.p + 1])
-                    if z > a:
-                        k.receive(local, keys[a:z], pls[a:z], flags[a:z])
+                s = plan.slot_of[c.chip.index]
+                mine = np.zeros(0, np.int64) if order is None else \
+                    order[cstart[s]:cstart[s + 1]]
+                mine = mine[(rows[mine, 3] >> c.p) & 1 != 0]
+                if len(mine):
+                    k.receive(local, rows[mine, 1].astype(np.uint32),
+                              rows[mine, 2].astype(np.uint32),
+                              ((rows[mine, 3] >> FLAG_SHIFT) & 1).astype(np.uint8))
                 k.end_tick(local)
             except Exception as e:
                 c.kernel_failed(f"tick {t}: {e!r}", k)

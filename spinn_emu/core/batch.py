@@ -17,10 +17,11 @@ the number of cores (a numba list of arrays costs ~3 us per call to unbox).
   packets appended to one buffer (core ``j``'s are ``start[j]:start[j + 1]``);
 * :func:`batch_receive` -- every local chip's deliveries of the tick (the rows
   :func:`spinn_emu.router.mc.mc_route_chips` made, here and on the other
-  workers) in routing order (:func:`~spinn_emu.router.mc.mc_chip_order`),
-  grouped per core and processed by the batch's cores (spike processing / rate
-  changes, a gatherer's buffer); the grouped packets are returned for the cores
-  outside the batch, which the engine serves in Python;
+  workers) in routing order (:func:`chip_orders`), processed by the batch's
+  cores (spike processing / rate changes, a gatherer's buffer), each reading the
+  rows with its core bit set where they are (:mod:`.kernels.deliveries`); the
+  engine picks out the packets of the cores outside the batch, which it serves
+  in Python, from the same order;
 * :func:`batch_run` -- whole ticks (the three steps) of a worker alone on the
   board whose cores are all in the batch, several per call.
 
@@ -38,10 +39,9 @@ import os
 import numpy as np
 from numba import njit, prange
 
-from spinn_emu.router.mc import FLAG_SHIFT, mc_chip_order, mc_route_chips
+from spinn_emu.router.mc import mc_chip_order, mc_route_chips
 
 from .kernels import gatherer as lg
-from .kernels.bits import lowest_bit
 from .kernels import injector as li
 from .kernels import neuron_core as nc
 from .kernels import poisson_core as pc
@@ -141,11 +141,9 @@ def _copy_into(dst, src):
 
 class CoreBatch:
     """The batch of ``cores`` (AppCores whose kernels :func:`batch_kind` accepts, in the
-    engine's order) on the worker's ``chips`` (chip indices, in order), with
-    ``n_cores`` cores per chip."""
+    engine's order) on the worker's ``chips`` (chip indices, in order)."""
 
-    def __init__(self, cores, chips, n_cores, threads=None):
-        self.n_cores = n_cores
+    def __init__(self, cores, chips, threads=None):
         self.cores = cores
         self.kernels = [c.kernel for c in cores]
         slot = {c: i for i, c in enumerate(chips)}
@@ -237,21 +235,20 @@ class CoreBatch:
         the ticks run (fewer once a gatherer's buffer is half full)."""
         part = self.part if self.share_paced or not paced else self.part_one
         return batch_run(t0, n_ticks, self.cfg, self.dirs, self.alive, part, self.base,
-                  self.count, bounds, chips, self.n_cores, nb, tab_off, tab_key, tab_mask,
+                  self.count, bounds, chips, nb, tab_off, tab_key, tab_mask,
                   tab_route, max_hops, counters, self.out_keys, self.out_payloads,
                   self.out_flags, self.start, *self.arenas)
 
     def receive(self, t, rows, blocks, chips):
-        """Deliver the tick's packets to the worker's chips (``chips``, by slot): the
-        blocks (source chip, destination chip, a, b) of ``rows`` from every source
-        (see :func:`spinn_emu.router.mc.mc_route_chips`) -> (keys, payloads,
-        has_payload, start): chip slot ``s`` core ``p``'s packets are
-        ``start[s, p]:start[s, p + 1]``."""
+        """Deliver the tick's packets to the batch's cores on the worker's chips
+        (``chips``, by slot): the blocks (source chip, destination chip, a, b) of
+        ``rows`` from every source (see :func:`spinn_emu.router.mc.mc_route_chips`)."""
         if self.share_paced:
-            return batch_receive_threads(t, self.cfg, self.dirs, self.alive, self.part, rows,
-                                         blocks, chips, self.n_cores, *self.arenas)
-        return batch_receive(t, self.cfg, self.dirs, self.alive, rows, blocks, chips,
-                             self.n_cores, *self.arenas)
+            batch_receive_threads(t, self.cfg, self.dirs, self.alive, self.part, rows, blocks,
+                                  chips, *self.arenas)
+        else:
+            batch_receive(t, self.cfg, self.dirs, self.alive, rows, blocks, chips,
+                          *self.arenas)
 
 
 # --- views of a core's fields in the arenas ----------------------------------------
@@ -367,119 +364,47 @@ def _close_up(base, count, out_keys, out_payloads, out_flags, start):
 
 
 @njit(cache=True)
-def _group_places(rows, blocks, chips, n_cores):
-    """The arrays :func:`_group` fills -> (keys, payloads, has_payload, start), with
-    ``start`` counted: deliveries per core of each local chip."""
+def chip_orders(rows, blocks, chips):
+    """Each local chip's deliveries (the rows and blocks of :func:`spinn_emu.router.mc.
+    mc_route_chips`, from every source) in routing order (:func:`mc_chip_order`) ->
+    (order, cstart): chip slot ``s``'s rows are ``order[cstart[s]:cstart[s + 1]]``,
+    which its cores take where they are (:mod:`.kernels.deliveries`)."""
     n_slots = chips.shape[0]
-    starts = np.zeros((n_slots, n_cores + 1), np.int64)
-    slot_of = np.full(1 + max(chips.max() if n_slots else 0, 0), -1, np.int64)
-    for s in range(n_slots):
-        slot_of[chips[s]] = s
-    all_cores = (np.int64(1) << n_cores) - 1
-    for j in range(blocks.shape[0]):           # deliveries per core of each chip
-        c = blocks[j, 1]
-        if c >= slot_of.shape[0] or slot_of[c] < 0:
-            continue
-        s = slot_of[c]
-        # rows in runs of one core set (a chip's cores mostly all take a source's
-        # packets): each run's cores counted once, with the run's length
-        run = np.int64(0)
-        n_run = np.int64(0)
-        for r in range(blocks[j, 2], blocks[j, 3] + 1):
-            cores = rows[r, 3] & all_cores if r < blocks[j, 3] else np.int64(-1)
-            if cores == run:
-                n_run += 1
-                continue
-            while run:                          # the set bits, lowest first
-                starts[s, lowest_bit(run) + 1] += n_run
-                run &= run - 1
-            run = cores
-            n_run = 1
-    total = 0
-    for s in range(n_slots):
-        starts[s, 0] = total
-        for p in range(n_cores):
-            starts[s, p + 1] += starts[s, p]
-        total = starts[s, n_cores]
-    return (np.empty(total, np.uint32), np.empty(total, np.uint32), np.empty(total, np.uint8),
-            starts)
-
-
-@njit(cache=True)
-def _group_chip(s, rows, blocks, chips, n_cores, starts, keys, payloads, flags):
-    """Chip slot ``s``'s deliveries in routing order, into its cores' places."""
-    if starts[s, n_cores] == starts[s, 0]:
-        return
+    order = np.empty(rows.shape[0] + 1, np.int64)
+    cstart = np.zeros(n_slots + 1, np.int64)
     sel = np.empty(blocks.shape[0] + 1, np.int64)
     order_keys = np.empty(rows.shape[0] + 1, np.int64)
-    ridx = np.empty(rows.shape[0] + 1, np.int64)
-    pos = np.empty(n_cores, np.int64)
-    n = mc_chip_order(rows, blocks, chips[s], sel, order_keys, ridx)
-    for p in range(n_cores):
-        pos[p] = starts[s, p]
-    for i in range(n):
-        r = ridx[i]
-        word = rows[r, 3]
-        flag = np.uint8((word >> FLAG_SHIFT) & 1)
-        cores = word & ((np.int64(1) << n_cores) - 1)
-        while cores:                            # the set bits, lowest first
-            p = lowest_bit(cores)
-            q = pos[p]
-            pos[p] = q + 1
-            keys[q] = np.uint32(rows[r, 1])
-            payloads[q] = np.uint32(rows[r, 2])
-            flags[q] = flag
-            cores &= cores - 1
+    for s in range(n_slots):
+        n = mc_chip_order(rows, blocks, chips[s], sel, order_keys, order[cstart[s]:])
+        cstart[s + 1] = cstart[s] + n
+    return order, cstart
 
 
 @njit(cache=True)
-def _group(rows, blocks, chips, n_cores):
-    """Each local chip's deliveries (the rows and blocks of :func:`spinn_emu.router.mc.
-    mc_route_chips`, from every source) in routing order (:func:`mc_chip_order`),
-    grouped per core -> (keys, payloads, has_payload, start): chip slot ``s`` core
-    ``p``'s packets are ``start[s, p]:start[s, p + 1]``."""
-    keys, payloads, flags, starts = _group_places(rows, blocks, chips, n_cores)
-    for s in range(chips.shape[0]):
-        _group_chip(s, rows, blocks, chips, n_cores, starts, keys, payloads, flags)
-    return keys, payloads, flags, starts
-
-
-@njit(cache=True, parallel=True)
-def _group_threads(rows, blocks, chips, n_cores):
-    """:func:`_group`, the chips shared among the threads."""
-    keys, payloads, flags, starts = _group_places(rows, blocks, chips, n_cores)
-    for s in prange(chips.shape[0]):
-        _group_chip(s, rows, blocks, chips, n_cores, starts, keys, payloads, flags)
-    return keys, payloads, flags, starts
-
-
-@njit(cache=True)
-def _core_receive(j, t, cfg, dirs, alive, keys, payloads, flags, starts, i32, u32, u16,
-                  u8, i64, u64):
-    """Batch core ``j``'s deliveries of the tick (if it still runs the kernel it began
-    the tick with: ``alive``)."""
+def _core_receive(j, t, cfg, dirs, alive, rows, order, cstart, i32, u32, u16, u8, i64, u64):
+    """Batch core ``j``'s deliveries of the tick, read from its chip's rows in routing
+    order (:func:`chip_orders`), if it still runs the kernel it began the tick with
+    (``alive``)."""
     if not alive[j]:
         return
     s = cfg[j, B_CHIP]
-    p = cfg[j, B_P]
-    a = starts[s, p]
-    b = starts[s, p + 1]
+    a = cstart[s]
+    b = cstart[s + 1]
     if b <= a:
         return
+    p = cfg[j, B_P]
     tl = t - cfg[j, B_TIME_BASE]
     d = dirs[j]
     if cfg[j, B_KIND] == NEURON:
-        nc._receive(tl, keys[a:b], payloads[a:b], flags[a:b], _v2(i64, d, NF_PT),
-                    _v2(i64, d, NF_AL), _v1(i64, d, NF_ROW_OFF),
-                    _v1(u32, d, NF_ROW_WORDS), _v1(u16, d, NF_RING),
+        nc._receive(tl, rows, order[a:b], p, _v2(i64, d, NF_PT), _v2(i64, d, NF_AL),
+                    _v1(i64, d, NF_ROW_OFF), _v1(u32, d, NF_ROW_WORDS), _v1(u16, d, NF_RING),
                     _v1(i64, d, NF_CF), _v1(i64, d, NF_K), _v2(i64, d, NF_IN_BUF))
     elif cfg[j, B_KIND] == POISSON:
-        pc.poisson_core_receive(keys[a:b], payloads[a:b], flags[a:b],
-                                _v1(i64, d, PF_SC), _v2(i64, d, PF_QUEUE),
-                                _v1(i64, d, PF_PK))
+        pc.poisson_core_receive(rows, order[a:b], p, _v1(i64, d, PF_SC),
+                                _v2(i64, d, PF_QUEUE), _v1(i64, d, PF_PK))
     elif cfg[j, B_KIND] == GATHERER:
-        lg.gatherer_receive(tl, keys[a:b], _v1(i64, d, GF_SC), _v1(u32, d, GF_KEYS),
-                            _v1(u32, d, GF_TICKS))
+        lg.gatherer_receive(tl, rows, order[a:b], p, _v1(i64, d, GF_SC),
+                            _v1(u32, d, GF_KEYS), _v1(u32, d, GF_TICKS))
 
 
 @njit(cache=True)
@@ -494,36 +419,33 @@ def _gatherers_full(cfg, dirs, u32, i64, n):
 
 
 @njit(cache=True)
-def batch_receive(t, cfg, dirs, alive, rows, blocks, chips, n_cores, i32, u32, u16, u8,
-                  i64, u64):
-    """Each local chip's deliveries in routing order (:func:`_group`), processed on the
-    batch's cores that still run the kernel they began the tick with (``alive``).
-    Returns :func:`_group`'s grouping (for the cores outside the batch)."""
-    keys, payloads, flags, starts = _group(rows, blocks, chips, n_cores)
+def batch_receive(t, cfg, dirs, alive, rows, blocks, chips, i32, u32, u16, u8, i64, u64):
+    """Each local chip's deliveries in routing order (:func:`chip_orders`), processed
+    on the batch's cores that still run the kernel they began the tick with
+    (``alive``)."""
+    order, cstart = chip_orders(rows, blocks, chips)
     for j in range(cfg.shape[0]):
-        _core_receive(j, t, cfg, dirs, alive, keys, payloads, flags, starts, i32, u32,
-                      u16, u8, i64, u64)
-    return keys, payloads, flags, starts
+        _core_receive(j, t, cfg, dirs, alive, rows, order, cstart, i32, u32, u16, u8, i64,
+                      u64)
 
 
 @njit(cache=True, parallel=True)
-def batch_receive_threads(t, cfg, dirs, alive, part, rows, blocks, chips, n_cores, i32,
-                          u32, u16, u8, i64, u64):
+def batch_receive_threads(t, cfg, dirs, alive, part, rows, blocks, chips, i32, u32, u16, u8,
+                          i64, u64):
     """:func:`batch_receive` with the cores' spike processing on the worker's threads
     (``part``: :func:`thread_partition`). Each core takes its own deliveries in the
     same order into its own state, so the result is the same to the bit."""
-    keys, payloads, flags, starts = _group_threads(rows, blocks, chips, n_cores)
+    order, cstart = chip_orders(rows, blocks, chips)
     n_threads = part[0] - 1
     for h in prange(n_threads):
         for q in range(part[h], part[h + 1]):
-            _core_receive(part[q], t, cfg, dirs, alive, keys, payloads, flags, starts, i32,
-                          u32, u16, u8, i64, u64)
-    return keys, payloads, flags, starts
+            _core_receive(part[q], t, cfg, dirs, alive, rows, order, cstart, i32, u32, u16,
+                          u8, i64, u64)
 
 
 @njit(cache=True, parallel=True)
-def _receive_and_tick_threads(t, cfg, dirs, alive, part, base, count, keys, payloads, flags,
-                              starts, i32, u32, u16, u8, i64, u64, out_keys, out_payloads,
+def _receive_and_tick_threads(t, cfg, dirs, alive, part, base, count, rows, order, cstart,
+                              i32, u32, u16, u8, i64, u64, out_keys, out_payloads,
                               out_flags):
     """Each core's deliveries of tick ``t``, then its timer callback of tick ``t + 1``,
     on the threads in one go (a core's two steps stay in order, and no core's tick
@@ -532,14 +454,14 @@ def _receive_and_tick_threads(t, cfg, dirs, alive, part, base, count, keys, payl
     for h in prange(n_threads):
         for q in range(part[h], part[h + 1]):
             j = part[q]
-            _core_receive(j, t, cfg, dirs, alive, keys, payloads, flags, starts, i32, u32,
-                          u16, u8, i64, u64)
+            _core_receive(j, t, cfg, dirs, alive, rows, order, cstart, i32, u32, u16, u8,
+                          i64, u64)
             count[j] = _core_tick(j, t + 1, cfg, dirs, i32, u32, u16, u8, i64, u64,
                                   out_keys, out_payloads, out_flags, base[j]) - base[j]
 
 
 @njit(cache=True)
-def batch_run(t0, n_ticks, cfg, dirs, alive, part, base, count, bounds, chips, n_cores, nb,
+def batch_run(t0, n_ticks, cfg, dirs, alive, part, base, count, bounds, chips, nb,
               tab_off, tab_key, tab_mask, tab_route, max_hops, counters, out_keys,
               out_payloads, out_flags, start, i32, u32, u16, u8, i64, u64):
     """Board ticks ``t0 .. t0 + n_ticks - 1`` of a worker alone on the board whose cores
@@ -578,18 +500,18 @@ def batch_run(t0, n_ticks, cfg, dirs, alive, part, base, count, bounds, chips, n
                                                & 0xFFFFFFFF)
         last = k == n_ticks - 1 or _gatherers_full(cfg, dirs, u32, i64, n)
         if not threads:
-            batch_receive(t, cfg, dirs, alive, rows, blocks, chips, n_cores, i32, u32, u16,
-                          u8, i64, u64)
+            batch_receive(t, cfg, dirs, alive, rows, blocks, chips, i32, u32, u16, u8, i64,
+                          u64)
             if last:
                 return k + 1
         elif last:
-            batch_receive_threads(t, cfg, dirs, alive, part, rows, blocks, chips, n_cores,
-                                  i32, u32, u16, u8, i64, u64)
+            batch_receive_threads(t, cfg, dirs, alive, part, rows, blocks, chips, i32, u32,
+                                  u16, u8, i64, u64)
             return k + 1
         else:
-            keys, pls, flags, starts = _group_threads(rows, blocks, chips, n_cores)
-            _receive_and_tick_threads(t, cfg, dirs, alive, part, base, count, keys, pls,
-                                      flags, starts, i32, u32, u16, u8, i64, u64, out_keys,
+            order, cstart = chip_orders(rows, blocks, chips)
+            _receive_and_tick_threads(t, cfg, dirs, alive, part, base, count, rows, order,
+                                      cstart, i32, u32, u16, u8, i64, u64, out_keys,
                                       out_payloads, out_flags)
             _close_up(base, count, out_keys, out_payloads, out_flags, start)
     return n_ticks
@@ -672,12 +594,14 @@ def warm_up():
     _warm = True
     z = np.zeros(1, np.uint32)
     for n in sorted({1, _threads}):
-        b = CoreBatch([], [], 18)
+        b = CoreBatch([], [])
         b.threads, b.part = n, thread_partition([], n)
         for b.share_paced in sorted({False, n > 1}):
             b.tick(0)
             b.receive(0, np.zeros((0, 4), np.int64), np.zeros((0, 4), np.int64),
                       np.zeros(1, np.int64))
+        chip_orders(np.zeros((0, 4), np.int64), np.zeros((0, 4), np.int64),
+                    np.zeros(1, np.int64))                   # (the engine's Python cores)
         counters = np.zeros((2, 32), np.uint32)[:, 4:20]      # a strided view, as in a worker
         b.run(0, 0, np.zeros(2, np.int64), np.zeros(1, np.int64),
               np.full((1, 6), -1, np.int64), np.zeros(2, np.int64), z, z, z, 1, counters)

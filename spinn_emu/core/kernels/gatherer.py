@@ -24,6 +24,8 @@ from spinn_emu.protocol.live_io import (GATHERER_CONFIG_REGION, GATHERER_PROVENA
                                         GATHERER_SYSTEM_REGION, parse_gatherer_config)
 from spinn_emu.protocol.sdp import SdpMessage
 
+from .deliveries import as_rows
+
 LPG_SDP_PORT = 3
 #: FEC 7.4.1 config: word 13 translated_key_right_shift, 14 n_translation_entries
 FEC_TRANSLATION_WORD = 14
@@ -37,17 +39,23 @@ N_GSC = 2
 
 
 @njit(cache=True)
-def gatherer_receive(t, keys, gsc, gkeys, gticks):
-    """Tick ``t``'s deliveries ``keys`` into the buffer (the ones beyond its capacity
-    are lost, counted)."""
+def gatherer_receive(t, rows, order, core, gsc, gkeys, gticks):
+    """Tick ``t``'s deliveries to core ``core`` (``rows[order[i]]``, :mod:`.deliveries`):
+    their keys into the buffer (the ones beyond its capacity are lost, counted)."""
     n = gsc[G_N]
-    room = gkeys.shape[0] - n
-    m = min(room, keys.shape[0])
-    for i in range(m):
-        gkeys[n + i] = keys[i]
-        gticks[n + i] = np.uint32(t & 0xFFFFFFFF)
-    gsc[G_N] = n + m
-    gsc[G_LOST] += keys.shape[0] - m
+    lost = 0
+    for i in range(order.shape[0]):
+        d = order[i]
+        if not (rows[d, 3] >> core) & 1:
+            continue
+        if n == gkeys.shape[0]:
+            lost += 1
+            continue
+        gkeys[n] = np.uint32(rows[d, 1])
+        gticks[n] = np.uint32(t & 0xFFFFFFFF)
+        n += 1
+    gsc[G_N] = n
+    gsc[G_LOST] += lost
 
 
 @njit(cache=True)
@@ -134,7 +142,7 @@ class LivePacketGatherer(TickKernel):
         _pack_default(np.zeros(1, np.uint32), 0xFFFFFFFF, 0, 0, LPG_MAX_KEYS,
                       np.zeros(10, np.uint8), np.zeros(1, np.int64))
         z64, z32 = np.zeros(2, np.int64), np.zeros(1, np.uint32)
-        gatherer_receive(0, z32, z64, z32.copy(), z32.copy())
+        gatherer_receive(0, *as_rows([]), z64, z32.copy(), z32.copy())
         gatherer_pack(z64, z32, z32.copy(), 0xFFFFFFFF, 0, LPG_MAX_KEYS, np.zeros(10, np.uint8),
                       z64.copy(), z64.copy())
         self.core.log(f"gatherer: EIEIO type {c.packet_type}, tag {c.sdp_tag}\n")
@@ -180,8 +188,7 @@ class LivePacketGatherer(TickKernel):
 
     def receive(self, t, keys, payloads, has_payload):
         if self.compiled:
-            gatherer_receive(t, np.ascontiguousarray(keys, np.uint32), self.gsc, self.gkeys,
-                             self.gticks)
+            gatherer_receive(t, *as_rows(keys), self.gsc, self.gkeys, self.gticks)
             return
         if self.translation is not None:
             keys = self._translate(np.asarray(keys, dtype=np.uint32))

@@ -42,10 +42,12 @@ from spinn_emu.core.app_core import KernelError
 from spinn_emu.memory import MemoryFault
 from spinn_emu.protocol import regions as L
 from spinn_emu.protocol.errors import ProtocolError
+from spinn_emu.router.mc import FLAG_SHIFT
 
 from . import izk as _izk
 from . import lif as _lif
 from . import lif_cond as _lif_cond
+from .deliveries import as_rows
 from .prefetch import prefetch
 from .recording import (RecordingChannels, RecordingKernel, channel_append,  # noqa: F401
                         channel_append_pair)
@@ -93,9 +95,10 @@ AHEAD = 32
 
 
 @njit(cache=True)
-def _receive(t, keys, payloads, has_payload, pt, al, row_off, row_words, ring, cf, k,
-             in_buf):
+def _receive(t, rows, order, core, pt, al, row_off, row_words, ring, cf, k, in_buf):
     """One burst of packets: input buffer (with overflow counting), then every spike.
+    The packets are the delivery rows ``rows[order[i]]`` with core bit ``core`` set
+    (:mod:`.deliveries`).
     ``pt`` rows: the master population table's key, mask, start, count, n_colour_bits,
     core_mask, mask_shift, n_neurons; ``al`` rows: the address list's valid, base row,
     n_rows; ``in_buf`` (4 x capacity): the input spike buffer as pass 1 leaves it
@@ -129,7 +132,7 @@ def _receive(t, keys, payloads, has_payload, pt, al, row_off, row_words, ring, c
     # the counters are kept in locals and written back once: a store into ``k`` in
     # the loops would make the compiler reload every table after it (may alias)
     accepted = np.int64(0)
-    n_packets = np.int64(keys.shape[0])
+    n_packets = np.int64(0)
     n_overflow = np.int64(0)
     n_invalid = np.int64(0)
     n_late_total = np.int64(0)
@@ -145,17 +148,22 @@ def _receive(t, keys, payloads, has_payload, pt, al, row_off, row_words, ring, c
     # pass 1: the input buffer
     n_buf = np.int64(0)
     last_pos = np.int64(-1)
-    for p in range(keys.shape[0]):
+    for i in range(order.shape[0]):
+        d = order[i]
+        word = rows[d, 3]
+        if not (word >> core) & 1:
+            continue
+        n_packets += 1
         reps = np.int64(1)
-        if has_payload[p] != 0:
-            reps = np.int64(payloads[p])
+        if (word >> FLAG_SHIFT) & 1:
+            reps = rows[d, 2]
         room = cap - accepted
         take = reps if reps <= room else room
         n_overflow += reps - take
         if take <= 0:
             continue
         accepted += take
-        spike = np.int64(keys[p])
+        spike = rows[d, 1]
         # the master population table entry (binary search)
         if ordered and last_pos >= 0 and (spike & pt[1, last_pos]) == pt[0, last_pos]:
             pos = last_pos
@@ -189,6 +197,8 @@ def _receive(t, keys, payloads, has_payload, pt, al, row_off, row_words, ring, c
         for j in range(pt[2, pos], pt[2, pos] + pt[3, pos]):
             if al[0, j] and nid < al[2, j]:
                 prefetch(row_off, al[1, j] + nid)
+    if n_packets == 0:
+        return                   # none of the chip's rows is this core's: no callback
     # the first AHEAD spikes' rows
     for m in range(min(n_buf, AHEAD)):
         pos = in_buf[0, m]
@@ -741,10 +751,8 @@ class NeuronCore(RecordingKernel):
         args = [a.copy() for a in args]      # no channel space nothing is written
         args[-1][:] = 0
         neuron_core_tick(0, *args, self.send_buf.copy(), 0)
-        z = np.zeros(0, dtype=np.uint32)
-        _receive(np.int64(0), z, z, np.zeros(0, dtype=np.uint8), self.pt, self.al,
-                 self.row_off, self.row_words, self.ring.copy(), self.cf, self.k.copy(),
-                 self.in_buf)
+        _receive(np.int64(0), *as_rows([]), self.pt, self.al, self.row_off, self.row_words,
+                 self.ring.copy(), self.cf, self.k.copy(), self.in_buf)
         from spinn_emu.core.batch import warm_up
         warm_up()
 
@@ -875,12 +883,10 @@ class NeuronCore(RecordingKernel):
             out.send(self.send_buf[:m].copy())
 
     def receive(self, t, keys, payloads, has_payload):
-        keys = np.asarray(keys, dtype=np.uint32)
-        if keys.size == 0:
+        if len(keys) == 0:
             return
-        _receive(np.int64(t), keys, np.asarray(payloads, dtype=np.uint32),
-                 np.asarray(has_payload, dtype=np.uint8), self.pt, self.al, self.row_off,
-                 self.row_words, self.ring, self.cf, self.k, self.in_buf)
+        _receive(np.int64(t), *as_rows(keys, payloads, has_payload), self.pt, self.al,
+                 self.row_off, self.row_words, self.ring, self.cf, self.k, self.in_buf)
 
     def _commit(self):
         pass                        # neuron_core_tick records as it goes

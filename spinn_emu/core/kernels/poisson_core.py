@@ -28,8 +28,10 @@ from numba import njit
 
 from spinn_emu.core.app_core import KernelError
 from spinn_emu.protocol import regions as L
+from spinn_emu.router.mc import FLAG_SHIFT
 
 from . import poisson as _p
+from .deliveries import as_rows
 from .neuron_core import RecordingChannels, RegionReader, circular_buffer_capacity
 from .recording import CH_MISSING, CH_SIZE, CH_SPACE, RecordingKernel, put_word
 
@@ -122,19 +124,22 @@ def poisson_core_tick(t, sc, src, glob, seed, sched_first, sched_rate, sched_sta
 
 
 @njit(cache=True)
-def poisson_core_receive(keys, payloads, has_payload, sc, queue, pk):
-    """``multicast_packet_callback`` (MC-with-payload only): queue rate changes for the
+def poisson_core_receive(rows, order, core, sc, queue, pk):
+    """``multicast_packet_callback`` (MC-with-payload only) of the deliveries
+    ``rows[order[i]]`` to core ``core`` (:mod:`.deliveries`): queue rate changes for the
     next tick, or count them dropped when the input buffer is full."""
-    for p in range(keys.shape[0]):
-        if has_payload[p] == 0:
+    for i in range(order.shape[0]):
+        d = order[i]
+        word = rows[d, 3]
+        if not (word >> core) & 1 or not (word >> FLAG_SHIFT) & 1:
             continue
-        sid = np.int64(np.uint32(keys[p]) & np.uint32(sc[SC_SET_RATE_MASK])) - sc[SC_FIRST_SOURCE]
+        sid = (rows[d, 1] & np.int64(np.uint32(sc[SC_SET_RATE_MASK]))) - sc[SC_FIRST_SOURCE]
         if sid < 0 or sid >= sc[SC_N]:
             continue
         q = pk[PK_QUEUED]
         if q < sc[SC_QUEUE_CAPACITY]:
             queue[q, 0] = sid
-            queue[q, 1] = np.int64(payloads[p])
+            queue[q, 1] = rows[d, 2]
             pk[PK_QUEUED] = q + 1
         else:
             pk[PK_DROPPED] += 1
@@ -244,8 +249,7 @@ class PoissonSourceCore(RecordingKernel):
         args[-1][:] = 0
         poisson_core_tick(0, *args, self.send_keys.copy(), self.send_payloads.copy(),
                           self.send_flags.copy(), 0)
-        z = np.zeros(0, np.uint32)
-        poisson_core_receive(z, z, np.zeros(0, np.uint8), args[0], args[11], args[12])
+        poisson_core_receive(*as_rows([]), args[0], args[11], args[12])
         from spinn_emu.core.batch import warm_up
         warm_up()
 
@@ -257,11 +261,9 @@ class PoissonSourceCore(RecordingKernel):
             out.send(self.send_keys[:m].copy(), self.send_payloads[:m].copy())
 
     def receive(self, t, keys, payloads, has_payload):
-        keys = np.asarray(keys, dtype=np.uint32)
-        if keys.size:
-            poisson_core_receive(keys, np.asarray(payloads, dtype=np.uint32),
-                                 np.asarray(has_payload, dtype=np.uint8), self.sc,
-                                 self.queue, self.pk)
+        if len(keys):
+            poisson_core_receive(*as_rows(keys, payloads, has_payload), self.sc, self.queue,
+                                 self.pk)
 
     def _commit(self):
         pass                        # poisson_core_tick records as it goes

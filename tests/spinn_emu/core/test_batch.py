@@ -68,7 +68,7 @@ def test_batch_equals_the_cores_run_one_by_one():
         nk1.end_tick(t)
         sent1.append((pkeys.tolist(), keys.tolist()))
     # ... and as a batch (the Poisson core is core 1, the neuron core core 2)
-    b = CoreBatch([Slot(pk2, 1), Slot(nk2, 2)], [0], 18)
+    b = CoreBatch([Slot(pk2, 1), Slot(nk2, 2)], [0])
     assert np.shares_memory(nk2.ring, b.arenas[2]) and np.shares_memory(pk2.model.seed,
                                                                           b.arenas[1])
     sent2 = []
@@ -123,7 +123,7 @@ def _run_alone(threads, ticks=TICKS, per_call=7):
     src = [[(200.0, 0.0, None)], [(500.0, 0.0, None)], [(50.0, 0.0, None)]]
     nk, _, _ = NC.make(_neuron_regions())
     pk, _, _ = PC.make(PC.regions(src))
-    b = CoreBatch([Slot(pk, 1), Slot(nk, 2)], [0], 18, threads=threads)
+    b = CoreBatch([Slot(pk, 1), Slot(nk, 2)], [0], threads=threads)
     zero = np.zeros(1, np.uint32)
     to_core_2 = np.array([1 << (6 + 2)], np.uint32)    # one entry matching every key
     counters = np.zeros((1, 32), np.uint32)[:, 4:20]
@@ -142,7 +142,7 @@ def test_threads_share_batch_run_and_give_the_same_state():
     Poisson core sends fewer than its room holds, so the neuron core's packets move)
     against 1: the same state, recordings and router counts, bit for bit, whatever the
     ticks per call."""
-    assert CoreBatch([Slot(PC.make(PC.regions([[(1.0, 0.0, None)]]))[0], 1)], [0], 18,
+    assert CoreBatch([Slot(PC.make(PC.regions([[(1.0, 0.0, None)]]))[0], 1)], [0],
                      threads=2).threads == 1        # one core: nothing to share
     a1, c1, k1 = _run_alone(1)
     a2, c2, k2 = _run_alone(2)
@@ -159,7 +159,7 @@ def _run_paced(threads, ticks=TICKS):
     src = [[(200.0, 0.0, None)], [(500.0, 0.0, None)], [(50.0, 0.0, None)]]
     nk, _, _ = NC.make(_neuron_regions())
     pk, _, _ = PC.make(PC.regions(src))
-    b = CoreBatch([Slot(pk, 1), Slot(nk, 2)], [0], 18, threads=threads)
+    b = CoreBatch([Slot(pk, 1), Slot(nk, 2)], [0], threads=threads)
     assert not b.share_paced                        # two small cores: not heavy
     b.share_paced = threads > 1
     chips = np.array([0], np.int64)
@@ -195,7 +195,7 @@ def _live_io_batch(capacity=None):
     g, sent = TG.gatherer(**({} if capacity is None else {"capacity": capacity}))
     for k in (inj, g):
         k.fec, k._initialised = False, True
-    return CoreBatch([Slot(inj, 1), Slot(g, 3)], [0], 18), inj, g, sent
+    return CoreBatch([Slot(inj, 1), Slot(g, 3)], [0]), inj, g, sent
 
 
 def _run_live(b, t, k):
@@ -241,14 +241,17 @@ def test_a_call_of_several_ticks_stops_before_a_gatherer_overflows():
     assert [m.data for m in sent] == want and g.dropped == 0
 
 
-def test_grouping_counts_runs_of_one_core_set_as_each_delivery():
-    """_group_places counts a run of rows with one core set once (the usual case: a
-    chip's cores all take a source's packets); the places must be those of counting
-    every delivery, whatever the runs, blocks and chips."""
-    from spinn_emu.core.batch import _group, _group_places
+def test_each_core_takes_its_rows_where_they_are_in_routing_order():
+    """chip_orders puts each local chip's rows in routing order; a core's receive then
+    takes, where they are, the rows with its core bit set: for random runs of core
+    sets, blocks and chips, each core gets what was routed to it, in that order, and
+    a full buffer counts the rest lost."""
+    from spinn_emu.core.batch import chip_orders
+    from spinn_emu.core.kernels import gatherer as lg
+    from spinn_emu.router.mc import mc_chip_order
     rng = np.random.default_rng(3)
     chips = np.array([0, 2, 5], np.int64)
-    for _ in range(50):
+    for _ in range(30):
         sets = rng.integers(0, 1 << 18, 3)
         rows, blocks, a = [], [], 0
         for src in range(3):
@@ -262,14 +265,18 @@ def test_grouping_counts_runs_of_one_core_set_as_each_delivery():
                 a += n
         rows = np.array(rows or np.zeros((0, 4)), np.int64).reshape(-1, 4)
         blocks = np.array(blocks, np.int64)
-        starts = _group_places(rows, blocks, chips, 18)[3]
-        want = np.zeros((3, 19), np.int64)
-        for src, dst, lo, hi in blocks:
-            if dst in chips:
-                s = int(np.flatnonzero(chips == dst)[0])
-                for r in range(lo, hi):
-                    for p in range(18):
-                        want[s, p + 1] += (rows[r, 3] >> p) & 1
-        assert np.array_equal(np.diff(starts, axis=1), want[:, 1:])
-        keys, _, _, st = _group(rows, blocks, chips, 18)
-        assert len(keys) == want.sum()
+        order, cstart = chip_orders(rows, blocks, chips)
+        for s, chip in enumerate(chips):
+            idx = np.zeros(len(rows) + 1, np.int64)
+            n = mc_chip_order(rows, blocks, chip, np.zeros(len(blocks) + 1, np.int64),
+                              np.zeros(len(rows) + 1, np.int64), idx)
+            assert order[cstart[s]:cstart[s + 1]].tolist() == idx[:n].tolist()
+            for p in (0, 5, 17):
+                want = [int(rows[r, 1]) for r in idx[:n] if rows[r, 3] >> p & 1]
+                gsc = np.zeros(lg.N_GSC, np.int64)
+                gkeys = np.zeros(max(1, len(want) - 2), np.uint32)
+                lg.gatherer_receive(7, rows, order[cstart[s]:cstart[s + 1]], p, gsc, gkeys,
+                                    np.zeros(gkeys.size, np.uint32))
+                kept = min(len(want), gkeys.size)
+                assert gkeys[:gsc[lg.G_N]].tolist() == want[:kept]
+                assert gsc[lg.G_LOST] == len(want) - kept

@@ -131,19 +131,3 @@ def test_chip_order_merges_ordered_blocks_and_sorts_the_rest_as_a_stable_sort():
         idx = np.zeros(len(rows) + 1, np.int64)
         n = mc_chip_order(rows, blocks, chip, sel, ok, idx)
         assert idx[:n].tolist() == _stable_order(rows, blocks, chip), trial
-
-
-def test_lowest_bit_walks_the_set_bits_lowest_first():
-    from numba import njit
-    from spinn_emu.core.kernels.bits import lowest_bit
-
-    @njit
-    def bits(x):
-        out = []
-        while x:
-            out.append(lowest_bit(x))
-            x &= x - 1
-        return out
-
-    for x in (1, 0b1011000, (1 << 17) | (1 << 6), (1 << 62) | 3):
-        assert bits(np.int64(x)) == [i for i in range(63) if x >> i & 1]

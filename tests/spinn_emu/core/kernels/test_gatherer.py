@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from spinn_emu.core.kernels import gatherer as lg
+from spinn_emu.core.kernels.deliveries import as_rows
 from spinn_emu.core.kernels.gatherer import LivePacketGatherer
 from spinn_emu.core.scamp.udp_out import packed_datas
 from spinn_emu.protocol.eieio import EieioType, encode_key32_timestamp_packets
@@ -64,7 +65,7 @@ def test_buffer_of_several_ticks_sends_each_ticks_packets():
     want = []
     for t, n in ((3, 70), (4, 0), (5, 1), (9, 130)):
         keys = np.arange(n, dtype=np.uint32) + 1000 * t
-        lg.gatherer_receive(t, keys, g.gsc, g.gkeys, g.gticks)
+        lg.gatherer_receive(t, *as_rows(keys), g.gsc, g.gkeys, g.gticks)
         want += encode_key32_timestamp_packets(keys, t) if n else []
     g.flush()
     assert [m.data for m in sent] == want and g.gsc[lg.G_N] == 0
@@ -74,7 +75,7 @@ def test_buffer_of_several_ticks_sends_each_ticks_packets():
 
 def test_a_full_buffer_loses_keys_counted_as_dropped_packets():
     g, sent = gatherer(capacity=100)
-    lg.gatherer_receive(1, np.arange(250, dtype=np.uint32), g.gsc, g.gkeys, g.gticks)
+    lg.gatherer_receive(1, *as_rows(np.arange(250)), g.gsc, g.gkeys, g.gticks)
     g.flush()
     assert [m.data for m in sent] == encode_key32_timestamp_packets(np.arange(100), 1)
     assert g.dropped == 3 and g.gsc[lg.G_LOST] == 0         # 150 keys: 3 packets of 62
@@ -96,7 +97,7 @@ def test_on_the_ethernet_chip_the_packets_go_straight_to_its_ip_tag():
     chip.route_sdp_packed = lambda m, r, e, n: proc_route_packed(chip, m, r, e, n)
     g.core.chip = chip
     keys = np.arange(70, dtype=np.uint32)
-    lg.gatherer_receive(3, keys, g.gsc, g.gkeys, g.gticks)
+    lg.gatherer_receive(3, *as_rows(keys), g.gsc, g.gkeys, g.gticks)
     g.flush()
     ((msg, datas),) = sent
     assert datas == encode_key32_timestamp_packets(keys, 3) and not forwarded

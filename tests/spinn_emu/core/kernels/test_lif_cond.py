@@ -360,7 +360,7 @@ def test_batch_runs_a_lif_cond_core_as_the_core_alone():
     regs = NC.network(ps, [own], model="lif_cond", rates=NC.ALL)
     k1, core1, lay1 = NC.make(regs, model="lif_cond")
     k2, core2, lay2 = NC.make(regs, model="lif_cond")
-    b = CoreBatch([Slot(k2, 1)], [0], 18)
+    b = CoreBatch([Slot(k2, 1)], [0])
     chips = np.array([0], np.int64)
     sent1, sent2 = [], []
     for t in range(200):

@@ -12,6 +12,7 @@ from spinn_emu.core.aplx import KERNELS, kernel_class
 from spinn_emu.core.app_core import KernelError
 from spinn_emu.core.kernels import izk as Z
 from spinn_emu.core.kernels import lif as LIF
+from spinn_emu.core.kernels.deliveries import as_rows
 from spinn_emu.core.kernels.exp_synapse import SYN_INIT_EXC
 from spinn_emu.core.kernels.fixed import decay_s1615
 from spinn_emu.core.kernels.neuron_core import IzkNeuronCore, LifNeuronCore
@@ -604,8 +605,8 @@ def test_last_entry_first_changes_nothing(ordered):
             c[nc.CF_PT_ORDERED] = flag
             ring, k = np.zeros(512, np.uint16), np.zeros(nc.N_K, np.int64)
             for t in range(3):
-                nc._receive(np.int64(t), keys, payloads, flags, pt, al, row_off, row_words,
-                            ring, c, k, np.zeros((4, 63), np.int64))
+                nc._receive(np.int64(t), *as_rows(keys, payloads, flags), pt, al, row_off,
+                            row_words, ring, c, k, np.zeros((4, 63), np.int64))
             out.append((ring.copy(), k.copy()))
         assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
         processed += out[0][1][nc.K_PROCESSED]
@@ -629,6 +630,6 @@ def test_nested_entries_keep_the_binary_search_answer():
     cf[nc.CF_PT_ORDERED] = nc.pop_table_ordered(pt[0], pt[1])
     ring, k = np.zeros(512, np.uint16), np.zeros(nc.N_K, np.int64)
     keys = np.array([0x00003, 0x10002], np.uint32)         # entry 0 row 3, entry 1 row 2
-    nc._receive(np.int64(0), keys, keys * 0, keys.astype(np.uint8) * 0, pt, al, row_off,
-                row_words, ring, cf, k, np.zeros((4, 63), np.int64))
+    nc._receive(np.int64(0), *as_rows(keys), pt, al, row_off, row_words, ring, cf, k,
+                np.zeros((4, 63), np.int64))
     assert ring[32] == 4 + 19                              # rows 3 and 16 + 2 (slot 1)

@@ -41,7 +41,7 @@ def test_each_spike_is_sent_in_its_tick_with_colour():
 
 def test_in_a_batch_it_sends_the_same():
     k = make()
-    b = CoreBatch([Slot(k, 3)], [0], 18)
+    b = CoreBatch([Slot(k, 3)], [0])
     for t in range(25):
         b.tick(t)
         n = int(b.start[-1])
