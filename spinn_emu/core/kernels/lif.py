@@ -128,10 +128,11 @@ def lif_tick(params, syn, state, syns, rb_shifts, n_steps, rec, spiked):
 
     1. ring-buffer transfer of ``syns`` (uint16, ``[type * n_peak + neuron]``,
        zeroed afterwards) with the per-type left shifts ``rb_shifts`` (uint32[2]);
-    2. per neuron, per sub-step (``n_steps``): on the first sub-step record V,
-       isyn_exc, isyn_inh into ``rec``; if ``refract_timer <= 0`` the closed-form
-       update ``alpha = I*R + V_rest; V = alpha - exp_TC*(alpha - V)`` with
-       ``I = exc - inh + I_offset``, else ``refract_timer -= 1``; threshold
+    2. per sub-step (``n_steps``), per neuron (the C goes per neuron, per sub-step:
+       the same, as no neuron's update reads another's): on the first sub-step
+       record V, isyn_exc, isyn_inh into ``rec``; if ``refract_timer <= 0`` the
+       closed-form update ``alpha = I*R + V_rest; V = alpha - exp_TC*(alpha - V)``
+       with ``I = exc - inh + I_offset``, else ``refract_timer -= 1``; threshold
        ``V >= v_thresh`` -> ``V = V_reset, refract_timer = T_refract`` and
        ``spiked[i] += 1``; exponential decay of both isyn.
 
@@ -141,35 +142,40 @@ def lif_tick(params, syn, state, syns, rb_shifts, n_steps, rec, spiked):
     isyn_exc = state[S_ISYN_EXC]
     isyn_inh = state[S_ISYN_INH]
     exp_synapse_transfer(syns, rb_shifts, syn, isyn_exc, isyn_inh, n)
-    total = 0
+    # sub-step by sub-step over all neurons (each neuron's sub-steps still in order, and
+    # no neuron's update reads another's): the usual single sub-step is one plain loop
     for i in range(n):
-        count = 0
-        for step in range(n_steps):
+        spiked[i] = 0
+    total = 0
+    for step in range(n_steps):
+        first = step == 0
+        for i in range(n):
             v = np.int64(state[S_V, i])
             exc = np.int64(isyn_exc[i])
             inh = np.int64(isyn_inh[i])
-            if step == 0:
+            if first:
                 rec[REC_V, i] = np.int32(v)
                 rec[REC_EXC, i] = np.int32(exc)
                 rec[REC_INH, i] = np.int32(inh)
-            if state[S_REFRACT, i] <= 0:
-                # I = total_exc - total_inh + external_bias(0) + I_offset + current(0)
-                inp = np.int32(exc - inh + np.int64(params[P_I_OFFSET, i]))
-                alpha = np.int32(np.int64(mul_k(inp, params[P_R_MEMBRANE, i]))
-                                 + np.int64(params[P_V_REST, i]))
-                diff = np.int32(np.int64(alpha) - v)
-                v = np.int64(np.int32(np.int64(alpha)
+            refract = np.int64(state[S_REFRACT, i])
+            # I = total_exc - total_inh + external_bias(0) + I_offset + current(0)
+            inp = np.int32(exc - inh + np.int64(params[P_I_OFFSET, i]))
+            alpha = np.int32(np.int64(mul_k(inp, params[P_R_MEMBRANE, i]))
+                             + np.int64(params[P_V_REST, i]))
+            diff = np.int32(np.int64(alpha) - v)
+            v_new = np.int64(np.int32(np.int64(alpha)
                                       - np.int64(mul_k(params[P_EXP_TC, i], diff))))
-                state[S_V, i] = np.int32(v)
-            else:
-                state[S_REFRACT, i] = np.int32(np.int64(state[S_REFRACT, i]) - 1)
-            if v >= np.int64(params[P_V_THRESH, i]):
-                state[S_V, i] = params[P_V_RESET, i]
-                state[S_REFRACT, i] = params[P_T_REFRACT, i]
-                count += 1
+            active = refract <= 0           # (selects, not branches)
+            v = v_new if active else v
+            refract = refract if active else refract - 1
+            spike = v >= np.int64(params[P_V_THRESH, i])
+            v = np.int64(params[P_V_RESET, i]) if spike else v
+            refract = np.int64(params[P_T_REFRACT, i]) if spike else refract
+            spiked[i] += spike
+            total += spike
+            state[S_V, i] = np.int32(v)
+            state[S_REFRACT, i] = np.int32(refract)
             exp_synapse_shape(syn, isyn_exc, isyn_inh, i)
-        spiked[i] = count
-        total += count
     return total
 
 
