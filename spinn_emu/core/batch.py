@@ -470,9 +470,9 @@ def batch_run(t0, n_ticks, cfg, dirs, alive, part, base, count, bounds, chips, n
     diagnostic counts added to ``counters`` (chip slot x 16, wrapping as the 32-bit
     registers do), and :func:`batch_receive` -- what one tick of the engine does, with
     no Python between the ticks. With more than one thread in ``part``
-    (:func:`thread_partition`) the cores' work is shared among them, two parallel steps
-    per tick: the chips' grouping of tick t's deliveries, then each core's receive of
-    tick t followed by its timer callback of tick t + 1. Returns the ticks run: fewer
+    (:func:`thread_partition`) the cores' work is shared among them, one parallel step
+    per tick after the chips' routing order (:func:`chip_orders`): each core's receive
+    of tick t followed by its timer callback of tick t + 1. Returns the ticks run: fewer
     than ``n_ticks`` when a tick's deliveries could fill a gatherer's buffer past half
     (that tick is the last; the caller sends what the buffer holds)."""
     n_slots = chips.shape[0]
