@@ -11,7 +11,16 @@ compiled work, without the engine's Python or the process exchange
 (docs/performance.md).
 
     python -m spinn_emu.replay DIR [--ticks N] [--repeats R] [--threads T]
+    python -m spinn_emu.replay DIR --against REV [--ticks N] [--threads T]
     python -m spinn_emu.replay --calibrate
+
+``--against REV`` is the lockstep A/B of docs/performance.md §11-§12: the package as
+it was at git revision REV (written out of git under another name, beside this one)
+and this one run ``batch_run`` over the same ticks of the capture in one process,
+taking turns, 32 ticks a call, each on its own copy of the arenas; it prints the
+median of the per-call ratios this / REV and whether both end in the same state
+(every arena and the router counters), and exits 1 if they do not. Separate runs on
+a shared VM differ by up to 2x; calls taking turns see the same machine.
 
 ``--calibrate`` prints the figures docs/performance.md quotes: this machine's
 speed at the moment (a numba loop of 5,200 ring-buffer adds: compare runs made at
@@ -22,10 +31,17 @@ itself, and the CPU the second thread then spins away before it sleeps.
 """
 import argparse
 import glob
+import importlib
+import inspect
+import io
 import os
 import pickle
+import re
 import statistics
+import subprocess
 import sys
+import tarfile
+import tempfile
 import time
 
 import numpy as np
@@ -127,6 +143,97 @@ def replay_run(cap, ticks, per_call=8, threads=1):
     return (time.perf_counter() - a) / ticks
 
 
+def old_package(rev, repo=None):
+    """This package as it was at git revision ``rev`` of the checkout ``repo`` (default:
+    this one's), importable beside it as ``spinn_emu_at_<commit>`` (its absolute imports
+    of ``spinn_emu`` pointed at itself), kept in ``.numba_cache/against/`` so that numba's
+    cache of it lasts from run to run -> the package's name."""
+    repo = repo or os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    got = subprocess.run(["git", "-C", repo, "rev-parse", "--verify", "-q", rev + "^{commit}"],
+                         capture_output=True, text=True)
+    if got.returncode:
+        raise SystemExit(f"replay: --against {rev!r}: not a revision of a git checkout at {repo}")
+    name = "spinn_emu_at_" + got.stdout.strip()[:12]
+    root = os.path.join(repo, ".numba_cache", "against")
+    pkg = os.path.join(root, name)
+    if not os.path.isdir(pkg):
+        os.makedirs(root, exist_ok=True)
+        tar = subprocess.run(["git", "-C", repo, "archive", got.stdout.strip(), "spinn_emu"],
+                             capture_output=True, check=True).stdout
+        tmp = tempfile.mkdtemp(dir=root)
+        with tarfile.open(fileobj=io.BytesIO(tar)) as t:
+            t.extractall(tmp, filter="data")
+        for d, _, files in os.walk(os.path.join(tmp, "spinn_emu")):
+            for f in (os.path.join(d, f) for f in files if f.endswith(".py")):
+                with open(f) as fh:
+                    text = fh.read()
+                with open(f, "w") as fh:
+                    fh.write(re.sub(r"^(\s*(?:from|import)\s+)spinn_emu\b", r"\g<1>" + name,
+                                    text, flags=re.M))
+        os.rename(os.path.join(tmp, "spinn_emu"), pkg)
+        os.rmdir(tmp)
+    if root not in sys.path:
+        sys.path.insert(0, root)
+    return name
+
+
+def lockstep(cap, old, ticks, threads=1, per_call=32):
+    """``batch_run`` of the batch module ``old`` and of this one (:mod:`spinn_emu.core.
+    batch`) over the same ``ticks`` ticks of the capture, taking turns (which goes
+    first alternates), ``per_call`` ticks a call, each on its own copy of everything it
+    changes -> (seconds per tick of each of old's calls, of this one's, whether both
+    ended in the same state: every arena and the router counters)."""
+    cfg, dirs = cap["cfg"], cap["dirs"]
+    off, tk, tm, tr = cap["table"]
+    n_out = cap["n_out"]
+    runs = []
+    for mod in (old, B):
+        part = mod.thread_partition(_costs(cap), threads)
+        _, base, count = _threads(cap, threads)
+        arenas = [a.copy() for a in cap["arenas"]]
+        vals = dict(cfg=cfg, dirs=dirs, alive=np.ones(len(cfg), np.uint8), part=part,
+                    base=base, count=count, bounds=cap["bounds"], chips=cap["local"],
+                    n_cores=18, nb=cap["nb"], tab_off=off, tab_key=tk, tab_mask=tm,
+                    tab_route=tr, max_hops=MAX_BOARD_HOPS,
+                    counters=np.zeros((len(cap["local"]), 32), np.uint32)[:, 8:24],
+                    out_keys=np.zeros(n_out, np.uint32), out_payloads=np.zeros(n_out, np.uint32),
+                    out_flags=np.zeros(n_out, np.uint8), start=np.zeros(len(cfg) + 1, np.int64),
+                    **dict(zip(("i32", "u32", "u16", "u8", "i64", "u64"), arenas)))
+        names = list(inspect.signature(mod.batch_run.py_func).parameters)
+        unknown = [p for p in names if p not in vals and p not in ("t0", "n_ticks")]
+        if unknown:
+            raise SystemExit(f"replay: {mod.__name__}.batch_run takes {', '.join(unknown)}, "
+                             "which this replay does not give")
+        runs.append((mod, names, vals, arenas, []))
+
+    def call(run, t, k):
+        mod, names, vals, arenas, times = run
+        vals.update(t0=t, n_ticks=k)
+        a = time.perf_counter()
+        n = mod.batch_run(*(vals[p] for p in names))
+        times.append((time.perf_counter() - a) / max(n, 1))
+        _empty_gatherers(cfg, dirs, arenas)
+        return n
+
+    t = cap["tick"]
+    for run in runs:                                    # load the compiled code
+        call(run, t, 1)
+        run[4].clear()
+    t += 1
+    end, i = cap["tick"] + 1 + ticks, 0
+    while t < end:
+        k = min(per_call, end - t)
+        ns = [call(run, t, k) for run in (runs if i % 2 else runs[::-1])]
+        if ns[0] != ns[1]:
+            return runs[0][4], runs[1][4], False
+        t += ns[0]
+        i += 1
+    (_, _, vo, ao, to), (_, _, vn, an, tn) = runs
+    same = (all(np.array_equal(x, y) for x, y in zip(ao, an))
+            and np.array_equal(vo["counters"], vn["counters"]))
+    return to, tn, same
+
+
 def calibrate(n=2000):
     """(us for 5,200 saturating ring-buffer adds, us per call with 10 typed lists, us
     per call with 10 arrays): medians of ``n`` calls."""
@@ -213,6 +320,8 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--threads", type=int, default=1,
                     help="threads sharing the cores' work (as spinn_emu boot --threads)")
+    ap.add_argument("--against", metavar="REV",
+                    help="lockstep A/B of batch_run against git revision REV (see above)")
     args = ap.parse_args(argv)
     if args.calibrate:
         adds, lists, arrays = calibrate()
@@ -234,6 +343,18 @@ def main(argv=None):
             cap = pickle.load(fh)
         if args.threads > 1:
             B.set_threads(args.threads)
+        if args.against:
+            old = importlib.import_module(old_package(args.against) + ".core.batch")
+            to, tn, same = lockstep(cap, old, args.ticks, args.threads)
+            r = np.array(tn) / np.array(to)
+            print(f"{os.path.basename(f)}: batch_run against {args.against}, {len(r)} calls: "
+                  f"us per tick {1e6 * np.median(to):.1f} there, {1e6 * np.median(tn):.1f} "
+                  f"here; per-call ratio here / there median {np.median(r):.3f} (p25 "
+                  f"{np.percentile(r, 25):.3f}, p75 {np.percentile(r, 75):.3f}); "
+                  f"state identical: {same}")
+            if not same:
+                return 1
+            continue
         replay(cap, 20, args.threads)                    # load the compiled code
         med = []
         for _ in range(args.repeats):
