@@ -47,6 +47,7 @@ import time
 import numpy as np
 
 from spinn_emu.cliutil import OneLineParser
+from spinn_emu.consts import NUM_CPUS
 from spinn_emu.core import batch as B
 from spinn_emu.core.kernels.gatherer import N_GSC
 from spinn_emu.router.mc import MAX_BOARD_HOPS, mc_route_chips
@@ -193,11 +194,13 @@ def lockstep(cap, old, ticks, threads=1, per_call=32):
         arenas = [a.copy() for a in cap["arenas"]]
         vals = dict(cfg=cfg, dirs=dirs, alive=np.ones(len(cfg), np.uint8), part=part,
                     base=base, count=count, bounds=cap["bounds"], chips=cap["local"],
-                    n_cores=18, nb=cap["nb"], tab_off=off, tab_key=tk, tab_mask=tm,
+                    n_cores=NUM_CPUS, nb=cap["nb"], tab_off=off, tab_key=tk, tab_mask=tm,
                     tab_route=tr, max_hops=MAX_BOARD_HOPS,
                     counters=np.zeros((len(cap["local"]), 32), np.uint32)[:, 8:24],
-                    out_keys=np.zeros(n_out, np.uint32), out_payloads=np.zeros(n_out, np.uint32),
-                    out_flags=np.zeros(n_out, np.uint8), start=np.zeros(len(cfg) + 1, np.int64),
+                    out_keys=np.zeros(n_out, np.uint32),
+                    out_payloads=np.zeros(n_out, np.uint32),
+                    out_flags=np.zeros(n_out, np.uint8),
+                    start=np.zeros(len(cfg) + 1, np.int64),
                     **dict(zip(("i32", "u32", "u16", "u8", "i64", "u64"), arenas)))
         names = list(inspect.signature(mod.batch_run.py_func).parameters)
         unknown = [p for p in names if p not in vals and p not in ("t0", "n_ticks")]
