@@ -12,6 +12,7 @@ compiled work, without the engine's Python or the process exchange
 
     python -m spinn_emu.replay DIR [--ticks N] [--repeats R] [--threads T]
     python -m spinn_emu.replay DIR --against REV [--ticks N] [--threads T]
+    python -m spinn_emu.replay DIR --paced MS [--skip K] [--ticks N] [--threads T]
     python -m spinn_emu.replay --calibrate
 
 ``--against REV`` is the lockstep A/B of docs/performance.md §11-§12: the package as
@@ -21,6 +22,14 @@ taking turns, 32 ticks a call, each on its own copy of the arenas; it prints the
 median of the per-call ratios this / REV and whether both end in the same state
 (every arena and the router counters), and exits 1 if they do not. Separate runs on
 a shared VM differ by up to 2x; calls taking turns see the same machine.
+
+``--paced MS`` runs ``batch_run`` one tick a call, as a paced worker does, a tick
+every MS milliseconds (0: back to back), and prints the percentiles of each call's
+wall time over the ticks after the first ``--skip`` (the network's start), the share
+of them longer than 1 ms, the MC packets the cores sent in each tick, and a least-
+squares line through (packets, time): what a tick costs of itself and per packet
+(docs/performance.md §13). The worker's own Python, its sockets and the other
+processes of a board are not in it: a tick over 1 ms here overruns on any board.
 
 ``--calibrate`` prints the figures docs/performance.md quotes: this machine's
 speed at the moment (a numba loop of 5,200 ring-buffer adds: compare runs made at
@@ -237,6 +246,54 @@ def lockstep(cap, old, ticks, threads=1, per_call=32):
     return to, tn, same
 
 
+def paced(cap, ticks, period_s=0.0, threads=1):
+    """``batch_run`` over ``ticks`` ticks of the capture, one tick a call, each call
+    started ``period_s`` after the one before (0: back to back) -> (each call's wall
+    seconds, the MC packets the cores sent in its tick), after a warm-up of 20 ticks
+    that loads the compiled code (not returned)."""
+    cfg, dirs = cap["cfg"], cap["dirs"]
+    part, base, count = _threads(cap, threads)
+    arenas = [a.copy() for a in cap["arenas"]]
+    off, tk, tm, tr = cap["table"]
+    n_out = cap["n_out"]
+    ok, op, of = np.zeros(n_out, np.uint32), np.zeros(n_out, np.uint32), np.zeros(n_out, np.uint8)
+    start = np.zeros(len(cfg) + 1, np.int64)
+    counters = np.zeros((len(cap["local"]), 32), np.uint32)[:, 8:24]
+    alive = np.ones(len(cfg), np.uint8)
+    wall = np.zeros(ticks)
+    packets = np.zeros(ticks, np.int64)
+    t = cap["tick"]
+    due = time.monotonic()
+    for i in range(-20, ticks):
+        if period_s and i >= 0:
+            due += period_s
+            gap = due - time.monotonic()
+            if gap > 0:
+                time.sleep(gap)
+        a = time.perf_counter()
+        B.batch_run(t, 1, cfg, dirs, alive, part, base, count, cap["bounds"], cap["local"],
+                    cap["nb"], off, tk, tm, tr, MAX_BOARD_HOPS, counters, ok, op, of, start,
+                    *arenas)
+        if i >= 0:
+            wall[i] = time.perf_counter() - a
+            packets[i] = start[-1]
+        elif i == -1:
+            due = time.monotonic()
+        _empty_gatherers(cfg, dirs, arenas)
+        t += 1
+    return wall, packets
+
+
+def paced_summary(wall, packets):
+    """The figures ``--paced`` prints, as a dict (us, percentiles 10/50/90/99/99.9)."""
+    q = (10, 50, 90, 99, 99.9)
+    fit = np.polyfit(packets, wall, 1) if np.ptp(packets) else (0.0, float(np.mean(wall)))
+    return dict(us=[round(1e6 * float(np.percentile(wall, p))) for p in q],
+                over_1ms=float(np.mean(wall > 0.001)),
+                packets=[float(np.percentile(packets, p)) for p in q],
+                fixed_us=1e6 * float(fit[1]), per_packet_us=1e6 * float(fit[0]))
+
+
 def calibrate(n=2000):
     """(us for 5,200 saturating ring-buffer adds, us per call with 10 typed lists, us
     per call with 10 arrays): medians of ``n`` calls."""
@@ -325,7 +382,16 @@ def main(argv=None):
                     help="threads sharing the cores' work (as spinn_emu boot --threads)")
     ap.add_argument("--against", metavar="REV",
                     help="lockstep A/B of batch_run against git revision REV (see above)")
+    ap.add_argument("--paced", type=float, metavar="MS",
+                    help="one tick a call every MS ms (0: back to back), each timed (see "
+                         "above)")
+    ap.add_argument("--skip", type=int, default=0, metavar="K",
+                    help="with --paced: run the first K ticks, count the rest")
     args = ap.parse_args(argv)
+    if args.paced is not None and not (0 <= args.paced <= 1000):
+        ap.error(f"--paced {args.paced}: give a period of 0 to 1000 ms")
+    if args.skip < 0 or args.skip >= args.ticks:
+        ap.error(f"--skip {args.skip}: give 0 to --ticks - 1 ({args.ticks - 1})")
     if args.calibrate:
         adds, lists, arrays = calibrate()
         print(f"5,200 ring-buffer adds: {adds:.1f} us; a call taking 10 typed lists of 10 "
@@ -357,6 +423,15 @@ def main(argv=None):
                   f"state identical: {same}")
             if not same:
                 return 1
+            continue
+        if args.paced is not None:
+            wall, packets = paced(cap, args.ticks, args.paced / 1000, args.threads)
+            r = paced_summary(wall[args.skip:], packets[args.skip:])
+            print(f"{os.path.basename(f)}: batch_run one tick a call every {args.paced:g} ms, "
+                  f"{args.ticks - args.skip} ticks after {args.skip}: us p10/50/90/99/99.9 "
+                  f"{'/'.join(map(str, r['us']))}; over 1 ms {100 * r['over_1ms']:.2f} %; "
+                  f"packets p10/50/90/99/99.9 {'/'.join(f'{x:g}' for x in r['packets'])}; "
+                  f"fit {r['fixed_us']:.0f} us + {r['per_packet_us']:.2f} us a packet")
             continue
         replay(cap, 20, args.threads)                    # load the compiled code
         med = []

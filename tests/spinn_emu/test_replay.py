@@ -58,3 +58,29 @@ def test_lockstep_sees_a_batch_that_does_something_else():
 
     to, tn, same = R.lockstep(cap, Skipping, 64)
     assert not same
+
+
+def test_paced_times_each_tick_and_counts_its_packets():
+    """``--paced``: one tick a call, each timed with the packets its cores sent; the
+    same packets back to back and paced (the pacing changes no state); a period is kept
+    (a lower bound only: sleeps end late, never early)."""
+    import time
+    fast, pk = R.paced(_capture(), 40, 0.0)
+    t0 = time.monotonic()
+    slow, pk2 = R.paced(_capture(), 20, 0.002)
+    assert time.monotonic() - t0 >= 0.038
+    assert fast.shape == (40,) and (fast > 0).all() and pk.sum() > 0
+    assert np.array_equal(pk[:20], pk2)
+    r = R.paced_summary(fast, pk)
+    assert len(r["us"]) == len(r["packets"]) == 5 and 0 <= r["over_1ms"] <= 1
+    flat = R.paced_summary(fast, np.full(40, 3))         # one packet count: no slope
+    assert flat["per_packet_us"] == 0
+
+
+def test_paced_arguments_out_of_range_are_one_line(capsys):
+    for argv in (["x", "--paced", "-1"], ["x", "--paced", "1", "--skip", "5", "--ticks", "5"]):
+        with pytest.raises(SystemExit) as e:
+            R.main(argv)
+        assert e.value.code == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and ("--paced" in err[0] or "--skip" in err[0])
