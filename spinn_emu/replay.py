@@ -29,7 +29,8 @@ wall time over the ticks after the first ``--skip`` (the network's start), the s
 of them longer than 1 ms, the MC packets the cores sent in each tick, and a least-
 squares line through (packets, time): what a tick costs of itself and per packet
 (docs/performance.md §13). The worker's own Python, its sockets and the other
-processes of a board are not in it: a tick over 1 ms here overruns on any board.
+processes of a board are not in it: a tick over 1 ms here would overrun on the
+board as well.
 
 ``--calibrate`` prints the figures docs/performance.md quotes: this machine's
 speed at the moment (a numba loop of 5,200 ring-buffer adds: compare runs made at
@@ -134,22 +135,30 @@ def replay(cap, ticks, threads=1):
     return times
 
 
-def replay_run(cap, ticks, per_call=8, threads=1):
+def _run_args(cap, threads):
+    """``batch_run``'s arguments after ``(t0, n_ticks)`` on a fresh copy of the
+    capture's state -> (them, the arenas among them, the packet starts among them)."""
     cfg, dirs = cap["cfg"], cap["dirs"]
     part, base, count = _threads(cap, threads)
     arenas = [a.copy() for a in cap["arenas"]]
     off, tk, tm, tr = cap["table"]
     n_out = cap["n_out"]
-    ok, op, of = np.zeros(n_out, np.uint32), np.zeros(n_out, np.uint32), np.zeros(n_out, np.uint8)
     start = np.zeros(len(cfg) + 1, np.int64)
-    counters = np.zeros((len(cap["local"]), 32), np.uint32)[:, 8:24]
+    args = (cfg, dirs, np.ones(len(cfg), np.uint8), part, base, count, cap["bounds"],
+            cap["local"], cap["nb"], off, tk, tm, tr, MAX_BOARD_HOPS,
+            np.zeros((len(cap["local"]), 32), np.uint32)[:, 8:24],
+            np.zeros(n_out, np.uint32), np.zeros(n_out, np.uint32), np.zeros(n_out, np.uint8),
+            start, *arenas)
+    return args, arenas, start
+
+
+def replay_run(cap, ticks, per_call=8, threads=1):
+    args, arenas, _ = _run_args(cap, threads)
     a = time.perf_counter()
     t, end = cap["tick"], cap["tick"] + ticks
     while t < end:
-        t += B.batch_run(t, min(per_call, end - t), cfg, dirs, np.ones(len(cfg), np.uint8),
-                         part, base, count, cap["bounds"], cap["local"], cap["nb"], off,
-                         tk, tm, tr, MAX_BOARD_HOPS, counters, ok, op, of, start, *arenas)
-        _empty_gatherers(cfg, dirs, arenas)
+        t += B.batch_run(t, min(per_call, end - t), *args)
+        _empty_gatherers(cap["cfg"], cap["dirs"], arenas)
     return (time.perf_counter() - a) / ticks
 
 
@@ -251,15 +260,7 @@ def paced(cap, ticks, period_s=0.0, threads=1):
     started ``period_s`` after the one before (0: back to back) -> (each call's wall
     seconds, the MC packets the cores sent in its tick), after a warm-up of 20 ticks
     that loads the compiled code (not returned)."""
-    cfg, dirs = cap["cfg"], cap["dirs"]
-    part, base, count = _threads(cap, threads)
-    arenas = [a.copy() for a in cap["arenas"]]
-    off, tk, tm, tr = cap["table"]
-    n_out = cap["n_out"]
-    ok, op, of = np.zeros(n_out, np.uint32), np.zeros(n_out, np.uint32), np.zeros(n_out, np.uint8)
-    start = np.zeros(len(cfg) + 1, np.int64)
-    counters = np.zeros((len(cap["local"]), 32), np.uint32)[:, 8:24]
-    alive = np.ones(len(cfg), np.uint8)
+    args, arenas, start = _run_args(cap, threads)
     wall = np.zeros(ticks)
     packets = np.zeros(ticks, np.int64)
     t = cap["tick"]
@@ -271,15 +272,13 @@ def paced(cap, ticks, period_s=0.0, threads=1):
             if gap > 0:
                 time.sleep(gap)
         a = time.perf_counter()
-        B.batch_run(t, 1, cfg, dirs, alive, part, base, count, cap["bounds"], cap["local"],
-                    cap["nb"], off, tk, tm, tr, MAX_BOARD_HOPS, counters, ok, op, of, start,
-                    *arenas)
+        B.batch_run(t, 1, *args)
         if i >= 0:
             wall[i] = time.perf_counter() - a
             packets[i] = start[-1]
         elif i == -1:
             due = time.monotonic()
-        _empty_gatherers(cfg, dirs, arenas)
+        _empty_gatherers(cap["cfg"], cap["dirs"], arenas)
         t += 1
     return wall, packets
 
@@ -390,7 +389,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.paced is not None and not (0 <= args.paced <= 1000):
         ap.error(f"--paced {args.paced}: give a period of 0 to 1000 ms")
-    if args.skip < 0 or args.skip >= args.ticks:
+    if args.paced is not None and not 0 <= args.skip < args.ticks:
         ap.error(f"--skip {args.skip}: give 0 to --ticks - 1 ({args.ticks - 1})")
     if args.calibrate:
         adds, lists, arrays = calibrate()
